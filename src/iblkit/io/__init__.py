@@ -1,0 +1,10 @@
+"""Image I/O for every format the pipeline reads and writes.
+
+Plain functions over ``numpy`` arrays of shape (H, W, C), float32, linear.
+"""
+from iblkit.io.images import (Image, atomic_output, load_image, read_image, write_image,
+                              SUPPORTED_READ, SUPPORTED_WRITE)
+from iblkit.io.preview import tonemap_srgb, write_preview
+
+__all__ = ["Image", "atomic_output", "load_image", "read_image", "write_image",
+           "SUPPORTED_READ", "SUPPORTED_WRITE", "tonemap_srgb", "write_preview"]

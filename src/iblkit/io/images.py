@@ -1,0 +1,232 @@
+"""Read and write images (OpenEXR, Radiance HDR, PFM, TIFF, PNG, JPEG).
+
+OpenImageIO does the decoding and encoding (all OpenEXR compressions incl.
+PIZ and DWAB, tiled and mip-mapped files, TIFF 8/16/32-bit, PNG, JPEG, HDR,
+PFM). This module adds what the pipeline needs on top:
+
+* one error type (:class:`iblkit.IblkitError`) naming the file and the problem,
+* metadata the pipeline uses (EXIF exposure, f-number, ISO; OpenEXR ``envmap``),
+* integer formats returned as their *code values* when asked (``normalize=False``),
+  which is what HDR assembly wants (DN, not [0, 1]),
+* atomic writes: a temporary file in the same folder, renamed into place.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from iblkit.errors import IblkitError
+
+SUPPORTED_READ = (".exr", ".hdr", ".rgbe", ".pic", ".pfm", ".tif", ".tiff", ".png", ".jpg", ".jpeg")
+SUPPORTED_WRITE = (".exr", ".hdr", ".pfm", ".tif", ".tiff", ".png", ".jpg", ".jpeg")
+FLOAT_OUTPUTS = (".exr", ".hdr", ".pfm")
+
+
+@dataclass
+class Image:
+    """An image as read from disk.
+
+    pixels : float32 (H, W, C). Float files hold their stored values; integer
+        files hold code values (0 … 2**bits − 1) unless read with ``normalize=True``.
+    bits : bits per stored sample (8, 16, 32); ``is_float`` tells float from int.
+    metadata : everything the file says (EXIF ``ExposureTime``, ``FNumber``,
+        ``ISOSpeedRatings``, OpenEXR ``envmap`` …), as OpenImageIO names it.
+    """
+
+    pixels: np.ndarray
+    path: str
+    bits: int
+    is_float: bool
+    channel_names: tuple[str, ...] = ()
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def max_code(self) -> float | None:
+        """Largest code value of an integer file (255, 65535 …); None for float files."""
+        return None if self.is_float else float(2 ** self.bits - 1)
+
+    @property
+    def envmap(self) -> str | None:
+        """The OpenEXR ``envmap`` attribute (``"latlong"`` / ``"cube"``), if any."""
+        v = self.metadata.get("envmap")
+        if v is None:
+            return None
+        names = {0: "latlong", 1: "cube"}
+        return names.get(v, v) if isinstance(v, int) else str(v).lower()
+
+
+def _oiio():
+    import OpenImageIO as oiio
+    return oiio
+
+
+def _check_readable(path: Path) -> None:
+    if not path.exists():
+        raise IblkitError("file not found", path=path, hint="check the path and spelling")
+    if path.is_dir():
+        raise IblkitError("is a folder, not an image file", path=path)
+    if path.stat().st_size == 0:
+        raise IblkitError("file is empty (0 bytes)", path=path, hint="the file was not written completely; re-export it")
+
+
+def load_image(path: str | os.PathLike, *, normalize: bool = False, subimage: int = 0) -> Image:
+    """Read the top level of an image file.
+
+    Returns an :class:`Image` with float32 pixels (H, W, C). With ``normalize``
+    integer code values are scaled to [0, 1]. Raises :class:`IblkitError` for a
+    missing, empty, truncated, corrupt or unsupported file, naming the file.
+    """
+    path = Path(path)
+    _check_readable(path)
+    ext = path.suffix.lower()
+    if ext not in SUPPORTED_READ:
+        raise IblkitError(f"unknown image extension '{path.suffix}'", path=path,
+                          hint="supported: " + ", ".join(SUPPORTED_READ))
+    if ext in (".hdr", ".rgbe", ".pic"):
+        from iblkit.io import rgbe
+        pixels, meta = rgbe.read_rgbe(path)
+        return Image(pixels=pixels, path=str(path), bits=32, is_float=True,
+                     channel_names=("R", "G", "B"), metadata=meta)
+    oiio = _oiio()
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise IblkitError(f"cannot read image: {oiio.geterror().strip() or 'unknown format'}", path=path,
+                          hint="the file may be truncated or not an image; re-export it")
+    try:
+        if subimage:
+            inp.seek_subimage(subimage, 0)
+        spec = inp.spec()
+        fmt = spec.format
+        is_float = fmt.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
+        bits = int(spec.getattribute("oiio:BitsPerSample") or fmt.size() * 8)
+        if not is_float and bits > 16 and fmt.basetype != oiio.UINT32:
+            bits = fmt.size() * 8
+        data = inp.read_image(subimage, 0, 0, spec.nchannels, "float")
+        if data is None:
+            raise IblkitError(f"cannot decode pixels: {inp.geterror().strip() or oiio.geterror().strip()}",
+                              path=path, hint="the file is truncated or corrupt; re-export it")
+        meta = {a.name: a.value for a in spec.extra_attribs}
+        names = tuple(spec.channelnames)
+    finally:
+        inp.close()
+    err = oiio.geterror()
+    if err and "truncat" in err.lower():
+        raise IblkitError(f"cannot decode pixels: {err.strip()}", path=path)
+    pixels = np.asarray(data, dtype=np.float32)
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    if not is_float and not normalize:
+        pixels = pixels * np.float32(2 ** bits - 1)
+        np.rint(pixels, out=pixels)
+    return Image(pixels=pixels, path=str(path), bits=bits, is_float=is_float, channel_names=names, metadata=meta)
+
+
+def read_image(path: str | os.PathLike, *, channels: int | None = 3, normalize: bool = True) -> np.ndarray:
+    """Read an image as float32 (H, W, C).
+
+    Float files keep their values; integer files are scaled to [0, 1] unless
+    ``normalize=False``. ``channels=3`` gives RGB (gray is replicated, alpha
+    dropped); ``channels=None`` keeps what the file has.
+    """
+    img = load_image(path, normalize=normalize)
+    return _select_channels(img.pixels, channels, path)
+
+
+def _select_channels(pixels: np.ndarray, channels: int | None, path) -> np.ndarray:
+    if channels is None:
+        return pixels
+    c = pixels.shape[2]
+    if channels == 3:
+        if c >= 3:
+            return np.ascontiguousarray(pixels[:, :, :3])
+        if c in (1, 2):
+            return np.repeat(pixels[:, :, :1], 3, axis=2)
+    if channels == 1:
+        if c == 1:
+            return pixels
+        return np.ascontiguousarray(pixels[:, :, :1]) if c == 2 else \
+            np.ascontiguousarray(pixels[:, :, :3].mean(axis=2, keepdims=True))
+    raise IblkitError(f"cannot give {channels} channels from a {c}-channel image", path=path)
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike, *, suffix: str | None = None):
+    """Yield a temporary path beside *path*; rename it into place on success.
+
+    A crash or exception leaves no half-written file, and the original (if
+    any) untouched.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_image(path: str | os.PathLike, pixels: np.ndarray, *, half: bool = False,
+                metadata: dict | None = None, compression: str = "zip") -> Path:
+    """Write *pixels* (H, W[, C]) atomically; the format follows the extension.
+
+    Float formats (.exr/.hdr/.pfm) store the values as they are (``half`` for
+    16-bit OpenEXR). Integer formats expect values in [0, 1] (clipped) and are
+    written as 8-bit (PNG/JPEG) or 16-bit (TIFF) code values. ``metadata`` adds
+    attributes (e.g. ``{"envmap": "latlong"}`` for OpenEXR).
+    """
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in SUPPORTED_WRITE:
+        raise IblkitError(f"cannot write '{path.suffix}' files", path=path,
+                          hint="use one of " + ", ".join(SUPPORTED_WRITE))
+    arr = np.asarray(pixels, dtype=np.float32)
+    if arr.ndim == 2:
+        arr = arr[:, :, None]
+    if arr.ndim != 3 or arr.shape[2] not in (1, 2, 3, 4):
+        raise IblkitError(f"image must be (H, W) or (H, W, C≤4), got shape {arr.shape}", path=path)
+    if ext == ".hdr":
+        from iblkit.io import rgbe
+        with atomic_output(path) as tmp:
+            rgbe.write_rgbe(tmp, arr if arr.shape[2] == 3 else _select_channels(arr, 3, path))
+        return path
+    oiio = _oiio()
+    h, w, c = arr.shape
+    if ext in (".exr", ".pfm"):
+        fmt = oiio.HALF if (half and ext == ".exr") else oiio.FLOAT
+        data = arr
+        if ext == ".pfm" and c not in (1, 3):
+            data = _select_channels(arr, 3, path)
+            c = 3
+    else:
+        fmt = oiio.UINT16 if ext in (".tif", ".tiff") else oiio.UINT8
+        data = np.clip(np.nan_to_num(arr, nan=0.0), 0.0, 1.0)
+    spec = oiio.ImageSpec(w, h, c, fmt)
+    if c in (3, 4):
+        spec.channelnames = ("R", "G", "B", "A")[:c]
+    elif c == 1:
+        spec.channelnames = ("Y",)
+    if ext == ".exr":
+        spec.attribute("compression", compression)
+    for key, value in (metadata or {}).items():
+        if key == "envmap" and ext == ".exr":
+            spec.attribute("envmap", {"latlong": 0, "cube": 1}.get(str(value), value))
+        else:
+            spec.attribute(key, value)
+    with atomic_output(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None or not out.open(str(tmp), spec):
+            raise IblkitError(f"cannot write image: {oiio.geterror().strip()}", path=path)
+        ok = out.write_image(np.ascontiguousarray(data))
+        out.close()
+        if not ok:
+            raise IblkitError(f"cannot write image: {out.geterror().strip()}", path=path)
+    return path

@@ -1,0 +1,92 @@
+"""Mirror-ball mapping (the chapter's eq. 6.1–6.3).
+
+Frame (docs/conventions.md): a square image whose inscribed circle is the
+ball's silhouette, photographed along −Z from +Z (orthographic), image right
+= +X, image up = +Y. For pixel (row i from the top, column j from the left)
+of an N×N image, u = 2(j + ½)/N − 1, v = 1 − 2(i + ½)/N, r² = u² + v² ≤ 1 and
+the reflected direction is
+
+    D = (2u√(1−r²), 2v√(1−r²), 1 − 2r²)            (6.1–6.3)
+
+so (0.414, 0.110) ↦ (0.748, 0.199, 0.633). The map is area-preserving up to a
+constant: dΩ = 4 du dv, i.e. each full pixel subtends 16/N² sr.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def mirrorball_direction(u, v):
+    """Eq. 6.1–6.3: ball coordinates (u, v) ∈ unit disk → unit direction D, shape (…, 3).
+
+    Points outside the disk (r > 1) give NaN.
+    """
+    u = np.asarray(u, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    r2 = u * u + v * v
+    with np.errstate(invalid="ignore"):
+        s = np.sqrt(1.0 - r2)
+    d = np.stack([2.0 * u * s, 2.0 * v * s, 1.0 - 2.0 * r2], axis=-1)
+    d[r2 > 1.0] = np.nan
+    return d
+
+
+def mirrorball_uv(d):
+    """Inverse of eq. 6.1–6.3: unit direction (…, 3) → (u, v), each (…).
+
+    u = Dx / √(2(1 + Dz)), v = Dy / √(2(1 + Dz)); the direction −Z (straight
+    behind the ball) maps to the rim and is returned as (0, 1)·1 on the circle.
+    """
+    d = np.asarray(d, dtype=np.float64)
+    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    den = np.sqrt(np.maximum(2.0 * (1.0 + d[..., 2]), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where(den > 1e-12, d[..., 0] / den, 0.0)
+        v = np.where(den > 1e-12, d[..., 1] / den, 1.0)
+    return u, v
+
+
+def mirrorball_pixel_uv(n: int):
+    """(u, v) of the pixel centres of an n×n mirror-ball image, each (n, n)."""
+    c = (np.arange(n) + 0.5) * (2.0 / n) - 1.0
+    return np.meshgrid(c, -c)  # u varies along columns, v decreases down the rows
+
+
+def mirrorball_uv_to_pixel(u, v, n: int):
+    """(u, v) → continuous pixel coordinates (x = column, y = row), pixel centres at integers."""
+    x = (np.asarray(u) + 1.0) * (n / 2.0) - 0.5
+    y = (1.0 - np.asarray(v)) * (n / 2.0) - 0.5
+    return x, y
+
+
+def mirrorball_coverage(n: int, supersample: int = 8) -> np.ndarray:
+    """Fraction of each pixel of an n×n image that lies inside the unit disk, (n, n).
+
+    Exact 1 or 0 away from the rim; the rim pixels are supersampled.
+    """
+    u, v = mirrorball_pixel_uv(n)
+    r = np.hypot(u, v)
+    half_diag = np.sqrt(2.0) / n
+    cov = (r < 1.0).astype(np.float64)
+    rim = np.abs(r - 1.0) < half_diag
+    if rim.any():
+        k = supersample
+        off = ((np.arange(k) + 0.5) / k - 0.5) * (2.0 / n)
+        ou, ov = np.meshgrid(off, off)
+        uu = u[rim][:, None] + ou.ravel()[None, :]
+        vv = v[rim][:, None] + ov.ravel()[None, :]
+        cov[rim] = ((uu * uu + vv * vv) < 1.0).mean(axis=1)
+    return cov
+
+
+def mirrorball_solid_angles(n: int) -> np.ndarray:
+    """Solid angle (sr) of each pixel of an n×n mirror-ball image, (n, n); sums to 4π."""
+    return mirrorball_coverage(n) * (16.0 / (n * n))
+
+
+def mirrorball_directions(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Directions of pixel centres (n, n, 3) and a mask of centres inside the disk (n, n)."""
+    u, v = mirrorball_pixel_uv(n)
+    inside = u * u + v * v < 1.0
+    d = mirrorball_direction(np.where(inside, u, 0.0), np.where(inside, v, 0.0))
+    return d, inside
