@@ -12,9 +12,15 @@ def test_round_trip(tmp_path, ext):
     a = rng.random((17, 23, 3)).astype(np.float32)
     write_image(tmp_path / f"a{ext}", a)
     b = read_image(tmp_path / f"a{ext}")
-    tol = {".exr": 0, ".pfm": 0, ".hdr": 1 / 128, ".tif": 1 / 65535, ".png": 1 / 255}[ext]
     assert b.shape == a.shape
-    assert np.max(np.abs(a - b) / np.maximum(a, 1e-3 if ext == ".hdr" else 1)) <= tol + 1e-6
+    if ext == ".hdr":
+        # RGBE shares one exponent per pixel: the error is at most half a step of the
+        # 8-bit mantissa of the largest channel, i.e. 1/256 of the pixel's maximum.
+        assert np.max(np.abs(a - b) / a.max(axis=2, keepdims=True)) <= 1 / 256 + 1e-6
+    else:
+        # integer formats: half a code value
+        tol = {".exr": 0, ".pfm": 0, ".tif": 0.5 / 65535, ".png": 0.5 / 255}[ext]
+        assert np.max(np.abs(a - b)) <= tol + 1e-7
 
 
 def test_integer_code_values(tmp_path):
@@ -34,6 +40,7 @@ def test_bad_files(tmp_path):
     (tmp_path / "junk.exr").write_bytes(b"not an exr at all" * 10)
     with pytest.raises(IblkitError):
         read_image(tmp_path / "junk.exr")
+    (tmp_path / "a.xyz").write_bytes(b"\0" * 64)
     with pytest.raises(IblkitError, match="extension"):
         read_image(tmp_path / "a.xyz")
 
@@ -49,7 +56,7 @@ def test_rgbe_orientations_and_preamble(tmp_path):
     write_rgbe(tmp_path / "a.hdr", a)
     raw = (tmp_path / "a.hdr").read_bytes()
     ref, _ = read_rgbe(tmp_path / "a.hdr")
-    assert np.allclose(ref, a, rtol=1 / 64)
+    assert np.all(np.abs(ref - a) <= a.max(axis=2, keepdims=True) / 256 + 1e-7)
     header, _, body = raw.partition(b"-Y 5 +X 9\n")
     # flip to +Y (bottom-up scanlines) and add a VIEW= line before the magic
     flipped = b"VIEW= -vtv\n" + header + b"+Y 5 +X 9\n" + body

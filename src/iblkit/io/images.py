@@ -22,7 +22,11 @@ import numpy as np
 
 from iblkit.errors import IblkitError
 
-SUPPORTED_READ = (".exr", ".hdr", ".rgbe", ".pic", ".pfm", ".tif", ".tiff", ".png", ".jpg", ".jpeg")
+#: Camera RAW extensions, decoded by LibRaw (rawpy) linearly: see :mod:`iblkit.io.raw`.
+RAW_EXTENSIONS = (".dng", ".cr2", ".cr3", ".crw", ".nef", ".nrw", ".arw", ".srf", ".sr2", ".raf", ".orf",
+                  ".rw2", ".pef", ".srw", ".x3f", ".3fr", ".iiq", ".erf", ".mos", ".kdc", ".dcr", ".mrw",
+                  ".raw", ".rwl")
+SUPPORTED_READ = (".exr", ".hdr", ".rgbe", ".pic", ".pfm", ".tif", ".tiff", ".png", ".jpg", ".jpeg") + RAW_EXTENSIONS
 SUPPORTED_WRITE = (".exr", ".hdr", ".pfm", ".tif", ".tiff", ".png", ".jpg", ".jpeg")
 FLOAT_OUTPUTS = (".exr", ".hdr", ".pfm")
 
@@ -52,12 +56,24 @@ class Image:
 
     @property
     def envmap(self) -> str | None:
-        """The OpenEXR ``envmap`` attribute (``"latlong"`` / ``"cube"``), if any."""
+        """The OpenEXR ``envmap`` attribute (``"latlong"`` / ``"cube"``), if any.
+
+        OpenImageIO reports OpenEXR's ``envmap`` as ``textureformat`` =
+        ``"LatLong Environment"`` / ``"CubeFace Environment"``; the layouts are
+        OpenEXR's own (``ImfEnvmap.h``; the cube is six square faces stacked
+        vertically, +X, −X, +Y, −Y, +Z, −Z). Directions for each layout are
+        the probe stage's business (:mod:`iblkit.probe`).
+        """
         v = self.metadata.get("envmap")
-        if v is None:
-            return None
-        names = {0: "latlong", 1: "cube"}
-        return names.get(v, v) if isinstance(v, int) else str(v).lower()
+        if v is not None:
+            names = {0: "latlong", 1: "cube"}
+            return names.get(v, str(v)) if isinstance(v, int) else str(v).lower()
+        tf = str(self.metadata.get("textureformat", "")).lower()
+        if tf.startswith("latlong"):
+            return "latlong"
+        if tf.startswith("cubeface"):
+            return "cube"
+        return None
 
 
 def _oiio():
@@ -74,23 +90,103 @@ def _check_readable(path: Path) -> None:
         raise IblkitError("file is empty (0 bytes)", path=path, hint="the file was not written completely; re-export it")
 
 
-def load_image(path: str | os.PathLike, *, normalize: bool = False, subimage: int = 0) -> Image:
-    """Read the top level of an image file.
-
-    Returns an :class:`Image` with float32 pixels (H, W, C). With ``normalize``
-    integer code values are scaled to [0, 1]. Raises :class:`IblkitError` for a
-    missing, empty, truncated, corrupt or unsupported file, naming the file.
-    """
-    path = Path(path)
-    _check_readable(path)
+def _check_extension(path: Path) -> str:
     ext = path.suffix.lower()
     if ext not in SUPPORTED_READ:
         raise IblkitError(f"unknown image extension '{path.suffix}'", path=path,
                           hint="supported: " + ", ".join(SUPPORTED_READ))
+    return ext
+
+
+@dataclass
+class ImageInfo:
+    """What a file's header says, without decoding pixels (see :func:`read_header`)."""
+
+    path: str
+    width: int
+    height: int
+    channels: int
+    bits: int
+    is_float: bool
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def max_code(self) -> float | None:
+        return None if self.is_float else float(2 ** self.bits - 1)
+
+
+def read_header(path: str | os.PathLike) -> ImageInfo:
+    """Size, channels, sample type and metadata of an image file, without decoding the pixels.
+
+    Cheap enough to check a whole exposure stack before reading any frame.
+    """
+    path = Path(path)
+    _check_readable(path)
+    ext = _check_extension(path)
+    if ext in RAW_EXTENSIONS:
+        from iblkit.io import raw
+        return raw.read_raw_header(path)
+    if ext in (".hdr", ".rgbe", ".pic", ".pfm"):
+        img = load_image(path)
+        h, w, c = img.pixels.shape
+        return ImageInfo(str(path), w, h, c, 32, True, img.metadata)
+    oiio = _oiio()
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise IblkitError(f"cannot read image: {oiio.geterror().strip() or 'unknown format'}", path=path,
+                          hint="the file may be truncated or not an image; re-export it")
+    try:
+        spec = inp.spec()
+        is_float, bits = _sample_type(oiio, spec)
+        meta = {a.name: a.value for a in spec.extra_attribs}
+        return ImageInfo(str(path), spec.width, spec.height, spec.nchannels, bits, is_float, meta)
+    finally:
+        inp.close()
+
+
+def _sample_type(oiio, spec) -> tuple[bool, int]:
+    fmt = spec.format
+    is_float = fmt.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
+    bits = int(spec.getattribute("oiio:BitsPerSample") or fmt.size() * 8)
+    if not is_float and bits > 16 and fmt.basetype != oiio.UINT32:
+        bits = fmt.size() * 8
+    return is_float, bits
+
+
+def load_image(path: str | os.PathLike, *, normalize: bool = False, subimage: int = 0,
+               native: bool = False) -> Image:
+    """Read the top level of an image file.
+
+    Returns an :class:`Image` with float32 pixels (H, W, C). With ``normalize``
+    integer code values are scaled to [0, 1]. With ``native`` integer files are
+    returned as their code values in the smallest unsigned type that holds them
+    (uint8 / uint16: half or a quarter of the memory of float32; HDR assembly
+    streams frames this way). Camera RAW files are decoded linearly by
+    :func:`iblkit.io.raw.read_raw` (16-bit code values). Raises
+    :class:`IblkitError` for a missing, empty, truncated, corrupt or unsupported
+    file, naming the file.
+    """
+    path = Path(path)
+    _check_readable(path)
+    ext = _check_extension(path)
     if ext in (".hdr", ".rgbe", ".pic"):
         from iblkit.io import rgbe
         pixels, meta = rgbe.read_rgbe(path)
         return Image(pixels=pixels, path=str(path), bits=32, is_float=True,
+                     channel_names=("R", "G", "B"), metadata=meta)
+    if ext == ".pfm":
+        from iblkit.io import pfm
+        pixels, meta = pfm.read_pfm(path)
+        names = ("R", "G", "B") if pixels.shape[2] == 3 else ("Y",)
+        return Image(pixels=pixels, path=str(path), bits=32, is_float=True, channel_names=names, metadata=meta)
+    if ext in RAW_EXTENSIONS:
+        from iblkit.io import raw
+        pixels, meta = raw.read_raw(path)
+        if not native:
+            pixels = pixels.astype(np.float32)
+            if normalize:
+                pixels /= np.float32(65535)
+        return Image(pixels=pixels, path=str(path), bits=16, is_float=False,
                      channel_names=("R", "G", "B"), metadata=meta)
     oiio = _oiio()
     inp = oiio.ImageInput.open(str(path))
@@ -101,12 +197,12 @@ def load_image(path: str | os.PathLike, *, normalize: bool = False, subimage: in
         if subimage:
             inp.seek_subimage(subimage, 0)
         spec = inp.spec()
-        fmt = spec.format
-        is_float = fmt.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
-        bits = int(spec.getattribute("oiio:BitsPerSample") or fmt.size() * 8)
-        if not is_float and bits > 16 and fmt.basetype != oiio.UINT32:
-            bits = fmt.size() * 8
-        data = inp.read_image(subimage, 0, 0, spec.nchannels, "float")
+        is_float, bits = _sample_type(oiio, spec)
+        want = "float"
+        if native and not is_float and bits <= 16:
+            # Read code values directly: exact, and no float copy of the frame.
+            want = "uint8" if bits <= 8 else "uint16"
+        data = inp.read_image(subimage, 0, 0, spec.nchannels, want)
         if data is None:
             raise IblkitError(f"cannot decode pixels: {inp.geterror().strip() or oiio.geterror().strip()}",
                               path=path, hint="the file is truncated or corrupt; re-export it")
@@ -117,6 +213,15 @@ def load_image(path: str | os.PathLike, *, normalize: bool = False, subimage: in
     err = oiio.geterror()
     if err and "truncat" in err.lower():
         raise IblkitError(f"cannot decode pixels: {err.strip()}", path=path)
+    if want != "float":
+        pixels = np.asarray(data)
+        if pixels.ndim == 2:
+            pixels = pixels[:, :, None]
+        if bits not in (8, 16):
+            # e.g. 10/12-bit stored in 16: OIIO scales to the 16-bit range; undo it.
+            pixels = np.rint(pixels.astype(np.float32) * np.float32((2 ** bits - 1) / (2 ** (8 * pixels.itemsize) - 1)))
+            pixels = pixels.astype(np.uint16)
+        return Image(pixels=pixels, path=str(path), bits=bits, is_float=False, channel_names=names, metadata=meta)
     pixels = np.asarray(data, dtype=np.float32)
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
@@ -200,12 +305,14 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, half: bool = Fal
         return path
     oiio = _oiio()
     h, w, c = arr.shape
-    if ext in (".exr", ".pfm"):
-        fmt = oiio.HALF if (half and ext == ".exr") else oiio.FLOAT
+    if ext == ".pfm":
+        from iblkit.io import pfm
+        with atomic_output(path) as tmp:
+            pfm.write_pfm(tmp, arr if arr.shape[2] in (1, 3) else _select_channels(arr, 3, path))
+        return path
+    if ext == ".exr":
+        fmt = oiio.HALF if half else oiio.FLOAT
         data = arr
-        if ext == ".pfm" and c not in (1, 3):
-            data = _select_channels(arr, 3, path)
-            c = 3
     else:
         fmt = oiio.UINT16 if ext in (".tif", ".tiff") else oiio.UINT8
         data = np.clip(np.nan_to_num(arr, nan=0.0), 0.0, 1.0)
@@ -218,7 +325,11 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, half: bool = Fal
         spec.attribute("compression", compression)
     for key, value in (metadata or {}).items():
         if key == "envmap" and ext == ".exr":
-            spec.attribute("envmap", {"latlong": 0, "cube": 1}.get(str(value), value))
+            # OpenImageIO writes OpenEXR's envmap attribute from textureformat.
+            tf = {"latlong": "LatLong Environment", "cube": "CubeFace Environment"}.get(str(value).lower())
+            if tf is None:
+                raise IblkitError(f"envmap must be 'latlong' or 'cube', not {value!r}", path=path)
+            spec.attribute("textureformat", tf)
         else:
             spec.attribute(key, value)
     with atomic_output(path) as tmp:

@@ -109,7 +109,14 @@ def _decode_scanlines(data: bytes, pos: int, nlines: int, width: int, path) -> n
                         pos += count
                     x += count
         else:
-            # flat pixels, possibly with old-style (1,1,1,n) repeat codes
+            # flat pixels: one vectorised copy unless the line holds old-style (1,1,1,n) repeat codes
+            need = 4 * width
+            if pos + need <= n:
+                px = np.frombuffer(mv[pos:pos + need], dtype=np.uint8).reshape(width, 4)
+                if not ((px[:, 0] == 1) & (px[:, 1] == 1) & (px[:, 2] == 1)).any():
+                    out[y] = px
+                    pos += need
+                    continue
             x = 0
             shift = 0
             while x < width:
@@ -166,6 +173,12 @@ def read_rgbe(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
     n_major, n_minor = major[2], minor[2]
     if n_major <= 0 or n_minor <= 0 or n_major * n_minor > _MAX_PIXELS:
         _fail(path, f"implausible size {n_major}×{n_minor}")
+    # Refuse before allocating when the data cannot hold that many scanlines: a new-RLE line needs
+    # 4 + 4·2·⌈W/127⌉ bytes at least, a flat/old-RLE line 4 bytes per pixel or a repeat code per 2**8.
+    rle = 8 <= n_minor <= 0x7FFF and pos + 3 < len(data) and data[pos] == 2 and data[pos + 1] == 2
+    min_line = 4 + 8 * -(-n_minor // 127) if rle else 4 + 4 * max(1, (n_minor.bit_length() + 7) // 8)
+    if len(data) - pos < n_major * min_line:
+        _fail(path, f"truncated: {len(data) - pos} bytes cannot hold {n_major} scanlines of {n_minor} pixels")
     raw = _decode_scanlines(data, pos, n_major, n_minor, path)
     img = rgbe_to_float(raw)
     if meta["exposure"] != 1.0:
@@ -188,54 +201,49 @@ def read_rgbe(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
 
 
 def write_rgbe(path: str | os.PathLike, rgb: np.ndarray) -> None:
-    """Write float (H, W, 3) as a standard ``-Y H +X W`` new-RLE RGBE file."""
+    """Write float (H, W, 3) as a standard ``-Y H +X W`` new-RLE RGBE file.
+
+    Vectorised: each channel of each scanline is written as literal runs of
+    128 bytes, except a channel that is constant over the whole scanline (a
+    black backdrop, the outside of a mirror ball), written as run codes.
+    """
     rgb = np.asarray(rgb, dtype=np.float32)
     h, w, _ = rgb.shape
     data = float_to_rgbe(rgb)
-    parts = [b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nSOFTWARE=iblkit\n\n", f"-Y {h} +X {w}\n".encode()]
+    head = [b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nSOFTWARE=iblkit\n\n", f"-Y {h} +X {w}\n".encode()]
     if not 8 <= w <= 0x7FFF:
-        parts.append(data.tobytes())
+        body = data.tobytes()
     else:
-        head = bytes([2, 2, w >> 8, w & 0xFF])
-        for y in range(h):
-            parts.append(head)
-            for c in range(4):
-                parts.append(_rle_channel(data[y, :, c]))
+        body = _rle_scanlines(data)
     with open(path, "wb") as f:
-        f.write(b"".join(parts))
+        f.write(b"".join(head))
+        f.write(body)
 
 
-def _rle_channel(row: np.ndarray) -> bytes:
-    """New-style RLE of one channel of one scanline (runs ≥ 4 become run codes)."""
-    n = row.size
-    # boundaries of runs of equal values
-    change = np.flatnonzero(np.diff(row.astype(np.int16))) + 1
-    starts = np.concatenate(([0], change))
-    lengths = np.diff(np.concatenate((starts, [n])))
-    out = bytearray()
-    lit_start = None
-    i = 0
-    for s, L in zip(starts.tolist(), lengths.tolist()):
-        if L >= 4:
-            if lit_start is not None:
-                _emit_literal(out, row, lit_start, s)
-                lit_start = None
-            while L > 0:
-                k = min(L, 127)
-                out += bytes([128 + k, int(row[s])])
-                s += k
-                L -= k
-        elif lit_start is None:
-            lit_start = s
-        i = s + L
-    if lit_start is not None:
-        _emit_literal(out, row, lit_start, n)
-    return bytes(out)
-
-
-def _emit_literal(out: bytearray, row: np.ndarray, a: int, b: int) -> None:
-    while a < b:
-        k = min(b - a, 128)
-        out.append(k)
-        out += row[a:a + k].tobytes()
-        a += k
+def _rle_scanlines(data: np.ndarray) -> bytes:
+    h, w, _ = data.shape
+    nfull, rest = divmod(w, 128)
+    # literal encoding of one channel-row: [128, 128 bytes] * nfull + [rest, rest bytes]
+    lit_len = nfull * 129 + (rest + 1 if rest else 0)
+    nrun, rrest = divmod(w, 127)
+    parts = []
+    line_head = bytes([2, 2, w >> 8, w & 0xFF])
+    ch = np.ascontiguousarray(data.transpose(0, 2, 1))  # (h, 4, w)
+    const = (ch == ch[:, :, :1]).all(axis=2)  # (h, 4)
+    lit = np.empty((h, 4, lit_len), np.uint8)
+    if nfull:
+        blocks = lit[:, :, : nfull * 129].reshape(h, 4, nfull, 129)
+        blocks[..., 0] = 128
+        blocks[..., 1:] = ch[:, :, : nfull * 128].reshape(h, 4, nfull, 128)
+    if rest:
+        lit[:, :, nfull * 129] = rest
+        lit[:, :, nfull * 129 + 1:] = ch[:, :, nfull * 128:]
+    for y in range(h):
+        parts.append(line_head)
+        for c in range(4):
+            if const[y, c]:
+                v = int(ch[y, c, 0])
+                parts.append(bytes([128 + 127, v]) * nrun + (bytes([128 + rrest, v]) if rrest else b""))
+            else:
+                parts.append(lit[y, c].tobytes())
+    return b"".join(parts)

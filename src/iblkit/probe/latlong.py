@@ -9,7 +9,8 @@ from +Y (row 0 is the zenith) and azimuth φ = 2π(s − ½):
 so the image centre looks along −Z (where a camera of the default frame
 looks), s = ¾ is +X, s = ¼ is −X and the left/right edges are +Z (towards
 the mirror-ball camera). Other named lat-long conventions (Blender, Mitsuba,
-OpenEXR, pbrt) are defined relative to this one in :mod:`iblkit.probe.conventions`.
+OpenEXR, pbrt) are defined relative to this one in :mod:`iblkit.probe.mapping`
+and docs/conventions.md.
 """
 from __future__ import annotations
 

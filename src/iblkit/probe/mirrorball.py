@@ -59,28 +59,40 @@ def mirrorball_uv_to_pixel(u, v, n: int):
     return x, y
 
 
-def mirrorball_coverage(n: int, supersample: int = 8) -> np.ndarray:
+def _quadrant_disk_area(x, y):
+    """Area of the unit disk ∩ [0, x] × [0, y] (signed: odd in x and in y)."""
+    sx, sy = np.sign(x), np.sign(y)
+    x = np.minimum(np.abs(x), 1.0)
+    y = np.minimum(np.abs(y), 1.0)
+    inside = x * x + y * y <= 1.0
+    s_star = np.sqrt(np.maximum(1.0 - y * y, 0.0))  # where the circle crosses height y
+
+    def h(s):  # ∫_0^s √(1 − t²) dt
+        return 0.5 * (s * np.sqrt(np.maximum(1.0 - s * s, 0.0)) + np.arcsin(np.clip(s, -1.0, 1.0)))
+
+    outside = y * s_star + h(x) - h(np.minimum(s_star, x))
+    return sx * sy * np.where(inside, x * y, outside)
+
+
+def disk_rectangle_area(u0, u1, v0, v1):
+    """Exact area of the unit disk ∩ the rectangle [u0, u1] × [v0, v1] (arrays broadcast)."""
+    f = _quadrant_disk_area
+    return f(u1, v1) - f(u0, v1) - f(u1, v0) + f(u0, v0)
+
+
+def mirrorball_coverage(n: int, supersample: int | None = None) -> np.ndarray:
     """Fraction of each pixel of an n×n image that lies inside the unit disk, (n, n).
 
-    Exact 1 or 0 away from the rim; the rim pixels are supersampled.
+    Exact (closed-form area of a square ∩ disk); ``supersample`` is accepted
+    for compatibility and ignored.
     """
-    u, v = mirrorball_pixel_uv(n)
-    r = np.hypot(u, v)
-    half_diag = np.sqrt(2.0) / n
-    cov = (r < 1.0).astype(np.float64)
-    rim = np.abs(r - 1.0) < half_diag
-    if rim.any():
-        k = supersample
-        off = ((np.arange(k) + 0.5) / k - 0.5) * (2.0 / n)
-        ou, ov = np.meshgrid(off, off)
-        uu = u[rim][:, None] + ou.ravel()[None, :]
-        vv = v[rim][:, None] + ov.ravel()[None, :]
-        cov[rim] = ((uu * uu + vv * vv) < 1.0).mean(axis=1)
-    return cov
+    e = np.arange(n + 1) * (2.0 / n) - 1.0  # pixel edges in u (and −v)
+    area = disk_rectangle_area(e[None, :-1], e[None, 1:], -e[1:, None], -e[:-1, None])
+    return np.clip(area / (2.0 / n) ** 2, 0.0, 1.0)  # clip rounding noise (±1e-16)
 
 
 def mirrorball_solid_angles(n: int) -> np.ndarray:
-    """Solid angle (sr) of each pixel of an n×n mirror-ball image, (n, n); sums to 4π."""
+    """Solid angle (sr) of each pixel of an n×n mirror-ball image, (n, n); exact, sums to 4π."""
     return mirrorball_coverage(n) * (16.0 / (n * n))
 
 

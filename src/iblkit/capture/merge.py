@@ -1,0 +1,380 @@
+"""Merging bracketed frames into one radiance map, streaming frame by frame.
+
+Every merge is a weighted mean over the P frames of a per-frame estimate of the
+radiance, accumulated one frame at a time:
+
+    X = Σ_j w_j(z) · x_j(z) / Σ_j w_j(z)
+
+so memory holds the two running sums (numerator, denominator: 2 float images),
+a per-channel "saturated in every frame so far" bitmap (¼ float image) and one
+decoded frame (uint16: ½; float: 1), i.e. < 4 float output images at peak. For
+integer frames w_j and w_j·x_j depend only on the code value z, so they are
+lookup tables of 2^bits entries per channel and the merge is two table look-ups
+and two additions per sample.
+
+Weights reach exactly 0 at black and at saturation, per channel (unlike
+OpenCV's triangle weights, bug #24966). A pixel saturated in every frame in
+some channel is *never recorded*: its value there is the lower bound
+saturation / shortest exposure and it is flagged in the mask. A pixel dark in
+every frame takes the longest exposure's (clipped) value.
+
+Merges:
+
+* :func:`merge_linear` — linear data (RAW, linear 16-bit TIFF, float), with the
+  inverse-variance weight of a shot + read noise sensor model
+  (:func:`weight_linear_noise`); x_j = (z − black) / e_j.
+* :func:`merge_debevec1997` — Debevec & Malik 1997, eq. 6, in the log domain:
+  ln X = Σ w(z)(g(z) − ln e_j) / Σ w(z), hat weight.
+* :func:`merge_robertson2003` — Robertson et al. 2003, eq. 8:
+  X = Σ w(z) e_j I(z) / Σ w(z) e_j².
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from iblkit.capture.frames import KIND_FLOAT, KIND_INTEGER, FrameInfo, read_frame_pixels
+from iblkit.capture.response import Response, weight_hat, weight_robertson
+from iblkit.errors import IblkitError
+from iblkit.progress import progress
+
+#: weight given to the fall-back estimates (dark in every frame / saturated in every frame): far below any
+#: real weight (which are normalised to ≤ 1), far above float32's smallest normal number.
+_EPS_WEIGHT = 1e-30
+_BLOCK_SAMPLES = 1 << 20
+
+
+@dataclass
+class HDRResult:
+    """An assembled radiance map.
+
+    radiance : float32 (H, W, C), linear, in DN per second at the first frame's
+        f-number and ISO (for linear data), or in the response's relative units.
+    never_recorded : bool (H, W): saturated in every frame in at least one channel.
+    saturation, black : (C,) code values used (saturation detected per channel unless given).
+    method : ``"linear"``, ``"debevec1997"`` or ``"robertson2003"``.
+    """
+
+    radiance: np.ndarray
+    never_recorded: np.ndarray
+    frames: list[FrameInfo]
+    saturation: np.ndarray
+    black: np.ndarray
+    method: str
+    response: Response | None = None
+    offsets: list | None = None
+    stats: dict = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------------
+# weights
+
+def weight_linear_noise(y, exposure: float, exposure_max: float, saturation: float, *, gain: float = 1.0,
+                        read_noise: float = 2.0, taper: float = 0.05):
+    """Inverse-variance weight of a linear sample y = z − black (DN) taken with relative exposure e.
+
+    The radiance estimate y/e has variance Var(y)/e² with Var(y) = y/gain +
+    σ_r² (shot noise of y·gain electrons, read noise σ_r DN), so the
+    minimum-variance weight is e²/Var(y) (Granados et al. 2010; Hasinoff et al.
+    2010). It is multiplied by a taper that falls linearly to 0 over the top
+    *taper* fraction of the range below *saturation* and over the first 2σ_r
+    above black, so that clipped and censored samples get exactly 0, and
+    normalised by σ_r²/e_max² so that weights are ≤ 1.
+
+    y : DN above black (any shape); saturation : DN above black where the sensor clips.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    lo = max(2.0 * read_noise, 1.0)
+    t = np.clip((saturation - y) / (taper * saturation), 0.0, 1.0) * np.clip(y / lo, 0.0, 1.0)
+    var = np.maximum(y, 0.0) / gain + read_noise ** 2
+    return t * (exposure / exposure_max) ** 2 * (read_noise ** 2 / var)
+
+
+# ---------------------------------------------------------------------------
+# helpers
+
+def _per_channel(v, c: int, name: str) -> np.ndarray:
+    a = np.atleast_1d(np.asarray(v, dtype=np.float64))
+    if a.size == 1:
+        a = np.repeat(a, c)
+    if a.size != c:
+        raise IblkitError(f"{name} needs 1 or {c} values, got {a.size}")
+    return a
+
+
+def detect_saturation(px: np.ndarray, max_code: float | None, min_count: int | None = None) -> np.ndarray:
+    """Per-channel clipping level read from the data of the longest exposure, (C,).
+
+    The level is the channel's maximum where at least *min_count* samples
+    (default max(8, 10⁻⁴ of the pixels)) pile up exactly at it (a camera that
+    clips below its largest code, or white balance applied after clipping);
+    otherwise the format's largest code (*max_code*; +inf for float data).
+    """
+    h, w, c = px.shape
+    if min_count is None:
+        min_count = max(8, int(1e-4 * h * w))
+    out = np.empty(c)
+    for k in range(c):
+        ch = px[:, :, k]
+        m = ch.max()
+        full = np.inf if max_code is None else max_code
+        if m >= full:
+            out[k] = full
+        elif np.count_nonzero(ch == m) >= min_count and m > 0:
+            out[k] = float(m)
+        else:
+            out[k] = full
+    return out
+
+
+def _frame_order_check(infos, means) -> None:
+    """Frames sorted by exposure must not get darker (beyond noise): catches unsorted/wrong --times."""
+    order = np.argsort([fi.exposure for fi in infos])
+    for a, b in zip(order, order[1:]):
+        ma, mb = means[a], means[b]
+        if infos[b].exposure > infos[a].exposure * 1.1 and mb < ma * 0.98 - 0.5:
+            raise IblkitError(
+                f"frame is darker (mean code {mb:.1f}) than {infos[a].path} (mean {ma:.1f}) although its "
+                f"exposure is longer ({infos[b].exposure:.4g} vs {infos[a].exposure:.4g})",
+                path=infos[b].path,
+                hint="the exposure times do not match the frames: check the order of --times (file order)")
+
+
+def _shift(px: np.ndarray, dy: int, dx: int) -> np.ndarray:
+    """Translate by (dy, dx) pixels, repeating the edge into the uncovered border."""
+    if dy == 0 and dx == 0:
+        return px
+    h, w = px.shape[:2]
+    ys = np.clip(np.arange(h) - dy, 0, h - 1)
+    xs = np.clip(np.arange(w) - dx, 0, w - 1)
+    return px[ys][:, xs]
+
+
+def _stream(infos, sat, black, tables, float_fn, *, log_domain: bool, offsets=None, desc="merging"):
+    """Accumulate Σ w·x and Σ w frame by frame; returns (radiance, never_recorded, saturation used, stats).
+
+    tables(fi, sat, is_longest, is_shortest) → (w_lut, wx_lut) each (C, n_codes) for integer frames;
+    float_fn(block, fi, sat, is_longest, is_shortest) → (w, wx) for float frames.
+    """
+    f0 = infos[0]
+    H, W = f0.height, f0.width
+    C = 3 if f0.channels >= 3 else 1
+    num = np.zeros((H, W, C), np.float32)
+    den = np.zeros((H, W, C), np.float32)
+    sat_all = np.ones((H, W, C), bool)
+    ex = [fi.exposure for fi in infos]
+    i_long, i_short = int(np.argmax(ex)), int(np.argmin(ex))
+    order = np.argsort(ex)[::-1]  # longest first: it tells the clipping level
+    # blocks small against the image (temporaries: a few per block), large against Python's overhead
+    rows = max(1, min(_BLOCK_SAMPLES, max(H * W * C // 16, 1 << 14)) // (W * C))
+    means = np.zeros(len(infos))
+    sat_codes = None
+    for k in progress(order, total=len(order), desc=desc):
+        fi = infos[k]
+        px = read_frame_pixels(fi)
+        if px.shape[2] > C:
+            px = px[:, :, :C]
+        if offsets is not None:
+            px = _shift(px, *offsets[k])
+        if sat_codes is None:
+            sat_codes = detect_saturation(px, fi.max_code) if sat is None else sat
+            sat_codes = _per_channel(sat_codes, C, "saturation")
+            if np.any(sat_codes <= black):
+                raise IblkitError(f"saturation level {sat_codes.tolist()} is not above the black level "
+                                  f"{black.tolist()}", path=fi.path, hint="check --saturation / black level")
+        means[k] = float(np.minimum(px[::7, ::7].astype(np.float32), sat_codes.astype(np.float32)).mean())
+        if fi.kind == KIND_FLOAT:
+            lut = None
+        else:
+            w_lut, wx_lut = tables(fi, sat_codes, k == i_long, k == i_short)
+            n = w_lut.shape[1]
+            w_flat = np.ascontiguousarray(w_lut, dtype=np.float32).ravel()
+            wx_flat = np.ascontiguousarray(wx_lut, dtype=np.float32).ravel()
+            chan_off = (np.arange(C, dtype=np.int32) * n)
+            lut = True
+        thr = sat_codes.astype(np.float32) if px.dtype.kind == "f" else \
+            np.minimum(np.ceil(sat_codes), np.iinfo(px.dtype).max).astype(px.dtype)
+        n_sat = 0
+        for r0 in range(0, H, rows):
+            r1 = min(H, r0 + rows)
+            zb = px[r0:r1]
+            s = zb >= thr
+            n_sat += int(np.count_nonzero(s.all(axis=2)))
+            sat_all[r0:r1] &= s
+            if lut:
+                idx = zb.astype(np.int32)
+                idx += chan_off
+                num[r0:r1] += np.take(wx_flat, idx)
+                den[r0:r1] += np.take(w_flat, idx)
+            else:
+                w, wx = float_fn(zb, fi, sat_codes, k == i_long, k == i_short)
+                num[r0:r1] += wx
+                den[r0:r1] += w
+        if n_sat == H * W:
+            raise IblkitError(f"every pixel is saturated (at or above {sat_codes.tolist()})", path=fi.path,
+                              hint="remove this frame, or give the right level with --saturation")
+        del px
+    _frame_order_check(infos, means)
+    never = sat_all.any(axis=2)
+    del sat_all
+    empty = den <= 0
+    np.divide(num, den, out=num, where=~empty)
+    n_empty = int(np.count_nonzero(empty.any(axis=2)))
+    del den
+    if log_domain:
+        np.exp(num, out=num)
+    num[empty] = 0.0
+    if never.all():
+        raise IblkitError("every pixel is saturated in every frame: nothing was recorded",
+                          path=infos[i_short].path, hint="add shorter exposures or check --saturation")
+    return num, never, sat_codes, {"pixels_without_data": n_empty}
+
+
+# ---------------------------------------------------------------------------
+# the merges
+
+def merge_linear(infos: list[FrameInfo], *, saturation=None, black=0.0, gain: float = 1.0,
+                 read_noise: float = 2.0, offsets=None, allow_8bit: bool = False) -> HDRResult:
+    """Merge linear frames (RAW, linear 16-bit TIFF/PNG, float) with inverse-variance weights.
+
+    X = Σ w_j (z_j − b)/e_j / Σ w_j with w from :func:`weight_linear_noise`
+    (sensor gain *gain* e⁻/DN, read noise *read_noise* DN). Output: DN per unit
+    relative exposure (DN/s for a fixed aperture and ISO), float32 (H, W, C).
+    *saturation* (code value, scalar or per channel) overrides the level
+    detected in the data; *black* is subtracted first. 8-bit frames are refused
+    (they are gamma-encoded in practice) unless *allow_8bit*.
+    """
+    C = 3 if infos[0].channels >= 3 else 1
+    blk = _per_channel(black, C, "black level")
+    for fi in infos:
+        if fi.kind == KIND_INTEGER and fi.bits <= 8 and not allow_8bit:
+            raise IblkitError("8-bit frames are not linear data (camera JPEG/PNG are gamma-encoded)",
+                              path=fi.path, hint="use --response debevec or robertson, or 16-bit linear TIFF/RAW")
+    e_max = max(fi.exposure for fi in infos)
+    e_min = min(fi.exposure for fi in infos)
+
+    def tables(fi, sat, longest, shortest):
+        n = int(fi.max_code) + 1
+        z = np.arange(n, dtype=np.float64)
+        w_l, wx_l = [], []
+        for c in range(C):
+            y = z - blk[c]
+            s = sat[c] - blk[c]
+            w = weight_linear_noise(y, fi.exposure, e_max, s, gain=gain, read_noise=read_noise)
+            x = np.maximum(y, 0.0) / fi.exposure
+            w[z >= sat[c]] = 0.0
+            if longest:
+                dark = (w == 0) & (z < sat[c])
+                w[dark] = _EPS_WEIGHT
+            if shortest:
+                clip = z >= sat[c]
+                w[clip] = _EPS_WEIGHT
+                x[clip] = s / e_min
+            w_l.append(w)
+            wx_l.append(w * x)
+        return np.array(w_l), np.array(wx_l)
+
+    def float_fn(zb, fi, sat, longest, shortest):
+        y = zb.astype(np.float32) - blk.astype(np.float32)
+        np.maximum(y, 0, out=y)
+        s = (sat - blk).astype(np.float32)
+        # float frames carry no noise model: shot-noise-limited weight ∝ e, tapered at saturation
+        t = np.clip((s - y) / (0.05 * s), 0, 1) if np.all(np.isfinite(s)) else np.ones_like(y)
+        t *= (y > 0)
+        w = t * np.float32(fi.exposure / e_max)
+        x = y / np.float32(fi.exposure)
+        if longest:
+            w[(w == 0) & (y < s)] = _EPS_WEIGHT
+        if shortest and np.all(np.isfinite(s)):
+            clip = y >= s
+            w[clip] = _EPS_WEIGHT
+            x = np.where(clip, s / np.float32(e_min), x)
+        return w, w * x
+
+    rad, never, sat, stats = _stream(infos, saturation, blk, tables, float_fn, log_domain=False, offsets=offsets)
+    return HDRResult(rad, never, infos, sat, blk, "linear", None, offsets, stats)
+
+
+def _check_response(infos, response: Response, C: int):
+    for fi in infos:
+        if fi.kind == KIND_FLOAT:
+            raise IblkitError("float frames are linear already: a camera response does not apply", path=fi.path,
+                              hint="use --response linear")
+        if abs(fi.max_code - response.max_code) > 0.5:
+            raise IblkitError(f"response is for {response.max_code:g}-code data but the frame's largest code is "
+                              f"{fi.max_code:g}", path=fi.path)
+    if response.channels not in (1, C):
+        raise IblkitError(f"response has {response.channels} channels, frames have {C}")
+
+
+def merge_debevec1997(infos: list[FrameInfo], response: Response, *, saturation=None, black=0.0,
+                      offsets=None) -> HDRResult:
+    """Debevec & Malik 1997, eq. 6: ln X = Σ_j w(z_j)(g(z_j) − ln e_j) / Σ_j w(z_j), hat weight w.
+
+    g = ln f⁻¹ from *response*; the hat runs from the black level to the
+    per-channel saturation level (0 at both). Returns X = exp(ln X), float32.
+    """
+    C = 3 if infos[0].channels >= 3 else 1
+    _check_response(infos, response, C)
+    blk = _per_channel(black, C, "black level")
+    g_all = response.lut(int(infos[0].max_code) + 1, log=True)
+    e_min = min(fi.exposure for fi in infos)
+    e_max = max(fi.exposure for fi in infos)
+
+    def tables(fi, sat, longest, shortest):
+        z = np.arange(g_all.shape[1], dtype=np.float64)
+        w_l, wx_l = [], []
+        for c in range(C):
+            g = g_all[c if response.channels == C else 0]
+            w = weight_hat(z, blk[c], sat[c]) / (0.5 * (sat[c] - blk[c]))
+            x = g - np.log(fi.exposure)
+            w[z >= sat[c]] = 0.0
+            if longest:
+                w[(w == 0) & (z < sat[c])] = _EPS_WEIGHT
+            if shortest:
+                clip = z >= sat[c]
+                w[clip] = _EPS_WEIGHT
+                x[clip] = np.interp(sat[c], z, g) - np.log(e_min)
+            w_l.append(w)
+            wx_l.append(w * x)
+        return np.array(w_l), np.array(wx_l)
+
+    rad, never, sat, stats = _stream(infos, saturation, blk, tables, None, log_domain=True, offsets=offsets)
+    return HDRResult(rad, never, infos, sat, blk, "debevec1997", response, offsets, stats)
+
+
+def merge_robertson2003(infos: list[FrameInfo], response: Response, *, saturation=None, black=0.0,
+                        offsets=None) -> HDRResult:
+    """Robertson et al. 2003, eq. 8: X = Σ_j w(z_j) e_j I(z_j) / Σ_j w(z_j) e_j², with I = f⁻¹.
+
+    w is :func:`iblkit.capture.response.weight_robertson` between black and the
+    per-channel saturation level (0 at both). Returns float32 (H, W, C).
+    """
+    C = 3 if infos[0].channels >= 3 else 1
+    _check_response(infos, response, C)
+    blk = _per_channel(black, C, "black level")
+    I_all = response.lut(int(infos[0].max_code) + 1, log=False)
+    e_min = min(fi.exposure for fi in infos)
+    e_max = max(fi.exposure for fi in infos)
+
+    def tables(fi, sat, longest, shortest):
+        z = np.arange(I_all.shape[1], dtype=np.float64)
+        w_l, wx_l = [], []
+        for c in range(C):
+            I = I_all[c if response.channels == C else 0]
+            w = weight_robertson(z, blk[c], sat[c]) * (fi.exposure / e_max) ** 2
+            x = I / fi.exposure
+            w[z >= sat[c]] = 0.0
+            if longest:
+                w[(w == 0) & (z < sat[c])] = _EPS_WEIGHT
+            if shortest:
+                clip = z >= sat[c]
+                w[clip] = _EPS_WEIGHT
+                x[clip] = np.interp(sat[c], z, I) / e_min
+            w_l.append(w)
+            wx_l.append(w * x)
+        return np.array(w_l), np.array(wx_l)
+
+    rad, never, sat, stats = _stream(infos, saturation, blk, tables, None, log_domain=False, offsets=offsets)
+    return HDRResult(rad, never, infos, sat, blk, "robertson2003", response, offsets, stats)

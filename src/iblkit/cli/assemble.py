@@ -1,0 +1,101 @@
+"""``iblkit assemble``: HDR radiance map (and never-recorded mask) from bracketed exposures."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from iblkit.cli import add_output_flags, report
+
+
+def register(sub) -> None:
+    p = sub.add_parser("assemble", help="merge bracketed exposures into an HDR image",
+                       description="Merge bracketed exposures (16-bit linear TIFF, 8/16-bit PNG/JPEG, OpenEXR/HDR, "
+                                   "camera RAW) into a float HDR image in DN per second.")
+    p.add_argument("frames", nargs="+", help="the bracketed frames")
+    p.add_argument("--out", "-o", required=True, help="output HDR image (.exr, .hdr or .pfm)")
+    p.add_argument("--mask", help="write the never-recorded mask (saturated in every frame) here (PNG/EXR/TIFF)")
+    p.add_argument("--times", help="exposure times in file order, e.g. 1/60,1/250,1/1000 (overrides EXIF), "
+                                   "or @file.txt with one time per line")
+    p.add_argument("--response", default="auto",
+                   help="linear, debevec, robertson, or a response .json file (default: linear for RAW/16-bit/"
+                        "float frames, debevec for 8-bit)")
+    p.add_argument("--lambda", dest="lam", type=float, default=10.0,
+                   help="smoothness λ of the Debevec-Malik solve (default 10; raised until monotonic)")
+    p.add_argument("--samples", type=int, help="pixels sampled for response recovery (default: from the stack)")
+    p.add_argument("--save-response", help="write the camera response used to this .json")
+    p.add_argument("--plot-response", help="plot the camera response used to this .png")
+    p.add_argument("--saturation", help="clipping level in code values (one number or r,g,b); default: from the data")
+    p.add_argument("--black", default="0", help="black level in code values (one number or r,g,b; default 0)")
+    p.add_argument("--gain", type=float, default=1.0, help="sensor gain in electrons per DN, for the noise-aware "
+                                                           "weights of linear data (default 1)")
+    p.add_argument("--read-noise", type=float, default=2.0, help="read noise in DN (default 2)")
+    p.add_argument("--align", action="store_true", help="align hand-held frames first (Ward 2003 MTB)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scale", help="multiply the result by r,g,b (a radiometric calibration)")
+    g.add_argument("--calibration", help="calibration .json (iblkit calibrate / shoot.json): multiply by "
+                                         "lens_ratio / mirror_reflectivity, or its 'scale'")
+    p.add_argument("--half", action="store_true", help="write half-float OpenEXR")
+    add_output_flags(p)
+    p.set_defaults(func=run)
+
+
+def _numbers(text, name):
+    from iblkit.errors import IblkitError
+    try:
+        v = [float(x) for x in str(text).split(",") if x.strip()]
+    except ValueError:
+        raise IblkitError(f"cannot read {name} {text!r}", hint="one number or r,g,b") from None
+    if len(v) not in (1, 3):
+        raise IblkitError(f"{name} takes one number or three (r,g,b), got {len(v)}")
+    return v[0] if len(v) == 1 else v
+
+
+def run(args) -> int:
+    from iblkit.capture import (apply_calibration, assemble_hdr, calibration_scale, hdr_summary, load_calibration,
+                                parse_scale, parse_times, plot_response, read_times_file, save_response,
+                                summary_line)
+    from iblkit.errors import IblkitError
+    from iblkit.io import atomic_output, write_image
+    from iblkit.io.images import FLOAT_OUTPUTS, SUPPORTED_WRITE
+
+    out = Path(args.out)
+    if out.suffix.lower() not in FLOAT_OUTPUTS:
+        raise IblkitError(f"the HDR output must be .exr, .hdr or .pfm, not '{out.suffix}'", path=out)
+    if args.mask and Path(args.mask).suffix.lower() not in SUPPORTED_WRITE:
+        raise IblkitError(f"cannot write a mask as '{Path(args.mask).suffix}'", path=args.mask,
+                          hint="use .png, .tif or .exr")
+    resolved_inputs = {Path(f).resolve() for f in args.frames}
+    for o in (args.out, args.mask, args.save_response, args.plot_response):
+        if o and Path(o).resolve() in resolved_inputs:
+            raise IblkitError("output would overwrite an input frame", path=o)
+    times = None
+    if args.times:
+        times = read_times_file(args.times[1:]) if args.times.startswith("@") else parse_times(args.times)
+    scale = None
+    if args.scale:
+        scale = parse_scale(args.scale)
+    elif args.calibration:
+        scale = calibration_scale(load_calibration(args.calibration), "probe")
+    saturation = _numbers(args.saturation, "--saturation") if args.saturation else None
+    res = assemble_hdr(args.frames, times, response=args.response, lam=args.lam, samples=args.samples,
+                       saturation=saturation, black=_numbers(args.black, "--black"), gain=args.gain,
+                       read_noise=args.read_noise, align=args.align, scale=scale)
+    if (args.save_response or args.plot_response) and res.response is None:
+        raise IblkitError("--save-response/--plot-response need a non-linear response (--response debevec, "
+                          "robertson or a file)")
+    summary = hdr_summary(res)
+    # Write everything or nothing: outputs go to temporary files renamed at the end.
+    write_image(out, res.radiance, half=args.half)
+    try:
+        if args.mask:
+            write_image(args.mask, res.never_recorded.astype("float32"))
+        if args.save_response:
+            save_response(args.save_response, res.response)
+        if args.plot_response:
+            plot_response(args.plot_response, res.response)
+    except BaseException:
+        out.unlink(missing_ok=True)
+        raise
+    summary.update(out=str(out), mask=args.mask, offsets=res.offsets,
+                   response_params=(res.response.params if res.response is not None else None))
+    report(args, summary, f"{out}: " + summary_line(summary))
+    return 0

@@ -1,0 +1,67 @@
+"""``iblkit calibrate lens|reflectance|mirror``: per-channel radiometric factors (chapter §6.2.1)."""
+from __future__ import annotations
+
+from iblkit.cli import add_output_flags, report
+
+
+def register(sub) -> None:
+    p = sub.add_parser("calibrate", help="measure lens ratio, reflectance or mirror reflectivity (§6.2.1)",
+                       description="Per-channel radiometric calibration from linear (assembled) images. Regions are "
+                                   "x,y,w,h in pixels (x = left column, y = top row).")
+    kinds = p.add_subparsers(dest="kind", metavar="KIND", required=True)
+
+    lens = kinds.add_parser("lens", help="transmission ratio of two lenses from two images of one constant source")
+    lens.add_argument("reference", help="image through the reference (plate) lens")
+    lens.add_argument("other", help="image through the other (probe) lens")
+    lens.add_argument("--region", required=True, help="region of the source in the reference image")
+    lens.add_argument("--other-region", help="region in the other image (default: --region)")
+
+    refl = kinds.add_parser("reflectance", help="reflectance of a painted sample against a standard in one image")
+    refl.add_argument("image")
+    refl.add_argument("--sample", required=True, help="region of the sample")
+    refl.add_argument("--standard", required=True, help="region of the reflectance standard")
+    g = refl.add_mutually_exclusive_group()
+    g.add_argument("--standard-reflectance", default="1.0", help="the standard's reflectance (1 or r,g,b; default 1)")
+    g.add_argument("--macbeth-white", action="store_true", help="the standard is a MacBeth white patch (× 0.86)")
+    refl.add_argument("--key", default="gray_reflectance",
+                      help="calibration key to write with --write (default gray_reflectance)")
+
+    mir = kinds.add_parser("mirror", help="mirror-ball reflectivity from the direct and reflected image of a standard")
+    mir.add_argument("image")
+    mir.add_argument("--direct", required=True, help="region of the standard seen directly")
+    mir.add_argument("--reflected", required=True, help="region of its reflection in the ball")
+
+    for q in (lens, refl, mir):
+        q.add_argument("--write", metavar="CAL.json",
+                       help="add the result to this calibration file (created if absent; other keys kept)")
+        add_output_flags(q)
+        q.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from iblkit.capture import (MACBETH_WHITE, lens_transmission_ratio, mirror_reflectivity, parse_region,
+                                parse_scale, sample_reflectance, save_calibration)
+    from iblkit.io import read_image
+
+    if args.kind == "lens":
+        a = read_image(args.reference, normalize=False)
+        b = read_image(args.other, normalize=False)
+        r = parse_region(args.region)
+        value = lens_transmission_ratio(a, r, b, parse_region(args.other_region) if args.other_region else r,
+                                        path=args.other)
+        key, label = "lens_ratio", "lens ratio"
+    elif args.kind == "reflectance":
+        img = read_image(args.image, normalize=False)
+        std = MACBETH_WHITE if args.macbeth_white else parse_scale(args.standard_reflectance)
+        value = sample_reflectance(img, parse_region(args.sample), parse_region(args.standard), std, path=args.image)
+        key, label = args.key, "reflectance"
+    else:
+        img = read_image(args.image, normalize=False)
+        value = mirror_reflectivity(img, parse_region(args.direct), parse_region(args.reflected), path=args.image)
+        key, label = "mirror_reflectivity", "mirror reflectivity"
+    if args.write:
+        save_calibration(args.write, {key: value})
+    vals = [round(float(v), 6) for v in value]
+    line = f"{label}: " + ", ".join(f"{v:.4f}" for v in vals) + (f"  (written to {args.write})" if args.write else "")
+    report(args, {"kind": args.kind, "key": key, "value": vals, "file": args.write}, line)
+    return 0

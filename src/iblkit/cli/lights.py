@@ -1,0 +1,88 @@
+"""``iblkit lights PROBE --out DIR``: environments to clusters of lights, concentrated sources to area lights."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from iblkit.cli import add_output_flags, report
+from iblkit.errors import IblkitError
+
+
+def _threshold(text: str):
+    """``350`` (luminance, map units) or ``20x`` (times the map's mean luminance)."""
+    t = text.strip().lower()
+    try:
+        if t.endswith("x"):
+            return ("relative", float(t[:-1]))
+        return ("absolute", float(t))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or a multiple like '20x', got {text!r}") from None
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "lights", help="extract lights from a probe (median cut, variance, k-means, area sources)",
+        description="Turn a light probe into distant lights (Debevec 2005 median cut, Viriyothai & Debevec 2009 "
+                    "variance minimisation, LightGen-style k-means) and/or its concentrated sources into area "
+                    "lights with a residual map (Fiat Lux, §6.2.3). Writes lights.json, lights.rad (RADIANCE), "
+                    "lights_mitsuba.xml, labels.exr, labels_preview.png and residual.exr (with sources).",
+        epilog="example: iblkit lights grace_latlong.exr --out grace_lights --method median-cut --count 64")
+    p.add_argument("probe", help="the light probe (lat-long, mirror ball, cube …; see --format)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--method", choices=("median-cut", "variance", "kmeans"), default="median-cut",
+                   help="how to cluster the map into lights (default: median-cut)")
+    p.add_argument("--count", "-n", type=int, default=None,
+                   help="number of lights (exactly; default 16). With --sources/--regions: also sample the "
+                        "residual into this many lights")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--sources", action="store_true",
+                     help="turn concentrated sources (luminance above --threshold) into area lights")
+    src.add_argument("--regions", metavar="REGIONS_JSON",
+                     help='sources outlined by hand: {"regions": [{"polygon": [[x, y], …]}, …]} in pixels '
+                          "of the probe image (implies --sources)")
+    p.add_argument("--threshold", type=_threshold, default=None,
+                   help="source threshold: luminance in map units, or a multiple of the mean like '20x' "
+                        "(default 20x)")
+    p.add_argument("--fill", choices=("harmonic", "border-mean", "none"), default="harmonic",
+                   help="how the source regions are filled in the residual map (default: harmonic)")
+    p.add_argument("--min-pixels", type=int, default=1, help="drop thresholded sources smaller than this")
+    p.add_argument("--grow", type=int, default=0, help="grow thresholded sources by this many pixels")
+    p.add_argument("--format", dest="fmt", default=None,
+                   help="probe format (latlong, mirrorball, angular, cube, cross, octahedral, or a lat-long "
+                        "convention such as openexr, blender, mitsuba); default: detect")
+    add_output_flags(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from iblkit.lights import export_lights, extract_lights, load_latlong
+
+    if args.threshold is not None and not (args.sources or args.regions):
+        raise IblkitError("--threshold only applies with --sources", path="--threshold")
+    out = Path(args.out)
+    probe = Path(args.probe)
+    if out.exists() and not out.is_dir():
+        raise IblkitError("output exists and is not a folder", path=out)
+    radiance, mapping = load_latlong(probe, args.fmt)
+    thr = rel = None
+    if args.threshold is not None:
+        kind, value = args.threshold
+        thr, rel = (value, None) if kind == "absolute" else (None, value)
+    ex = extract_lights(radiance, method=args.method, count=args.count, sources=args.sources,
+                        regions=args.regions, threshold=thr, relative_threshold=rel, fill=args.fill,
+                        min_pixels=args.min_pixels, grow=args.grow)
+    # Everything is computed before the first file is written: a bad input leaves no output.
+    files = export_lights(out, ex.lights, source_image=probe, residual=ex.residual,
+                          residual_in_json=ex.residual_in_json)
+    if ex.cluster_labels is not None:
+        from iblkit.lights import write_labels
+        files["cluster_labels"] = str(write_labels(out / "cluster_labels.exr", ex.cluster_labels))
+    n_area = int(ex.lights.illum.sum())
+    summary = {"lights": len(ex.lights), "area_lights": n_area, "method": ex.lights.method,
+               "probe_mapping": mapping, "map_power": ex.map_power.tolist(),
+               "lights_power": ex.lights.total_power.tolist(), "power_error": ex.power_error, "files": files}
+    line = (f"{len(ex.lights)} lights ({ex.lights.method}"
+            + (f", {n_area} area lights" if n_area else "") + f") → {files['json']}; "
+            f"power matches the map to {ex.power_error:.1e}")
+    report(args, summary, line)
+    return 0

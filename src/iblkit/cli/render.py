@@ -1,0 +1,56 @@
+"""``iblkit render scene.json --out render.exr``: path-trace a scene file."""
+from __future__ import annotations
+
+import argparse
+
+from iblkit.cli import add_output_flags, report
+from iblkit.errors import IblkitError
+
+
+def _int(name):
+    def conv(s):
+        try:
+            return int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {s!r}") from None
+    return conv
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("render", help="path-trace a scene file (IBL + explicit sun)",
+                              description="Render a TOML/JSON scene (docs/scene-format.md) with iblkit's "
+                                          "Mitsuba 3 integrator to a float32 EXR.")
+    p.add_argument("scene", help="scene file (.json or .toml)")
+    p.add_argument("--out", "-o", required=True, help="output radiance image (.exr)")
+    p.add_argument("--spp", type=_int("--spp"), default=None, help="samples per pixel (default: the scene's)")
+    p.add_argument("--time", type=float, default=None, metavar="S",
+                   help="time budget in seconds: progressive passes until it is spent")
+    p.add_argument("--seed", type=_int("--seed"), default=None, help="random seed (same seed, same image)")
+    p.add_argument("--max-depth", type=_int("--max-depth"), default=None,
+                   help="path vertices (Mitsuba convention: 2 = direct only; Cycles bounces B = B + 2)")
+    p.add_argument("--aov", default="", help="comma-separated AOVs to write next to --out: "
+                                             "albedo,normal,depth,mask")
+    p.add_argument("--preview", default=None, help="also write a tone-mapped PNG preview here")
+    add_output_flags(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from iblkit.render import load_scene, render, write_render
+    out = Path(args.out)
+    if out.suffix.lower() not in (".exr", ".hdr", ".pfm"):
+        raise IblkitError("--out must be a float image (.exr, .hdr or .pfm)", path=out)
+    aovs = tuple(a.strip() for a in args.aov.split(",") if a.strip())
+    scene = load_scene(args.scene)
+    res = render(scene, spp=args.spp, seed=args.seed, aovs=aovs, time_budget=args.time,
+                 max_depth=args.max_depth)
+    written = write_render(res, out, preview=args.preview, aovs=bool(aovs))
+    h, w = res.image.shape[:2]
+    summary = {"out": str(out), "files": written, "width": w, "height": h, "spp": res.spp, "seed": res.seed,
+               "passes": res.passes, "seconds": round(res.seconds, 3),
+               "samples_per_second": round(res.samples_per_second), "variant": res.variant,
+               "mean_radiance": res.image.reshape(-1, 3).mean(axis=0).tolist()}
+    report(args, summary, f"wrote {out} ({w}×{h}, {res.spp} spp, {res.seconds:.1f} s, {res.variant})")
+    return 0

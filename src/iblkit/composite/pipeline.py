@@ -1,0 +1,731 @@
+"""Compositing synthetic objects into a plate with shadows: the whole of §6.2.2.
+
+Steps (each a public function):
+
+1. camera — given, or solved (:mod:`iblkit.composite.camera`);
+2. local scene — tessellated and projectively texture-mapped
+   (:func:`build_local_meshes`);
+3. albedo recovery — irradiance under probe-without-sun + explicit sun +
+   interreflection, albedo = π·plate / E (:func:`recover_albedo`);
+4. final renders — objects + local scene with the recovered albedo, and the
+   local scene alone, with the same samples (:func:`render_local_scene`);
+5. composite — ``differential`` (Debevec 1998, default) or ``full`` (the
+   chapter's) (:mod:`iblkit.composite.differential`);
+6. outputs and figure (:func:`write_composite_outputs`).
+
+Common random numbers: the irradiance render, the render without the objects
+and the render with them use the same seed and sample count, so a path that
+never meets an object is computed identically in all three. Hence the
+differential composite equals the plate bit for bit wherever the objects
+have no effect, and the noise of the object-induced change (shadow,
+interreflection) is the noise of that change alone.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from iblkit.composite.camera import Camera, CameraSolve, camera_from_dict, read_points_csv, solve_camera_pnp
+from iblkit.composite.differential import (AlbedoRange, albedo_from_irradiance, albedo_out_of_range,
+                                           check_albedo_range, check_plate_size, differential_composite,
+                                           full_composite, irradiance_from_stand_in)
+from iblkit.composite.local_scene import (LocalSurface, SurfaceMesh, default_ground_extent, drop_hidden_cells,
+                                          ground_surface_from_scene, parse_local_surface, planar_surface_mesh,
+                                          subdivided_mesh)
+from iblkit.composite.objects import ObjectGeometry, check_objects, load_object_geometry, read_obj
+from iblkit.errors import IblkitError
+
+MODES = ("differential", "full")
+STAND_IN_ALBEDO = 0.5  # the chapter's 50 % gray stand-in (Fig. 6.21a)
+
+
+@dataclass
+class Lighting:
+    """The recovered distant light.
+
+    probe : the environment without the sun, in plate units (H, W, 3), or a path.
+    mapping : its format for the renderer (``mirrorball``, ``latlong`` …).
+    rotation_deg : rotation of the probe frame into the world frame.
+    sun : {direction (probe→world frame applied), diameter_deg, radiance RGB} or None.
+    """
+
+    probe: np.ndarray | str
+    mapping: str = "mirrorball"
+    rotation_deg: float | list = 0.0
+    sun: dict | None = None
+
+    _grid: np.ndarray | None = field(default=None, repr=False)
+
+    def environment_grid(self) -> tuple[np.ndarray | str, str]:
+        """The probe resampled once onto the renderer's environment grid (Mitsuba's lat-long).
+
+        Every render of a composite uses the same light; resampling it once
+        (bilinear, :func:`iblkit.probe.sample`) instead of per render saves
+        time and guarantees the renders see identical texels.
+        """
+        if self.mapping in ("iblkit", "blender", "mitsuba", "openexr", "pbrt"):
+            return self.probe, self.mapping
+        if self._grid is None:
+            from iblkit.probe import sample
+            from iblkit.render import mitsuba_texel_directions
+            img = self.probe
+            if not isinstance(img, np.ndarray):
+                from iblkit.io import read_image
+                img = read_image(img, channels=3)
+            img = np.maximum(np.nan_to_num(np.asarray(img, np.float32)), 0.0)
+            h, w = img.shape[:2]
+            n = max(64, min(4096, 2 * int(math.sqrt(h * w / 2))))
+            dirs = mitsuba_texel_directions(n + 1, 2 * n)
+            self._grid = np.asarray(sample(img, self.mapping, dirs.reshape(-1, 3)), np.float32).reshape(
+                n + 1, 2 * n, 3)
+        return self._grid, "mitsuba"
+
+    def scene_entries(self) -> dict:
+        env, mapping = self.environment_grid()
+        d = {"environment": {"file": env, "mapping": mapping, "strength": 1.0,
+                             "rotation_deg": self.rotation_deg}}
+        if self.sun is not None:
+            d["sun"] = {"direction": [float(x) for x in self.sun["direction"]],
+                        "diameter_deg": float(self.sun["diameter_deg"]),
+                        "radiance": [float(x) for x in self.sun["radiance"]]}
+        return d
+
+
+@dataclass
+class CompositeScene:
+    """Everything a composite needs, in memory.
+
+    plate : (H, W, 3) float32 radiance (plate units). camera : :class:`Camera`.
+    local : local surfaces. objects : scene-file object entries (absolute mesh paths).
+    lighting : :class:`Lighting`. max_depth, seed : render settings.
+    area_lights : issue 4's ``area_lights`` (local light sources), rendered in every pass.
+    """
+
+    plate: np.ndarray
+    camera: Camera
+    local: list
+    objects: list
+    lighting: Lighting
+    max_depth: int = 10
+    seed: int = 0
+    plate_path: str | None = None
+    camera_solve: CameraSolve | None = None
+    truth: dict = field(default_factory=dict)
+    source: str | None = None
+    area_lights: list = field(default_factory=list)
+
+
+@dataclass
+class CompositeResult:
+    """What :func:`composite_scene` produced (all plate-grid arrays, float32).
+
+    composite (H, W, 3); albedo (H, W, 3) and irradiance (H, W, 3) on the local
+    scene (0 elsewhere), coverage (H, W) of the albedo-mapped local scene;
+    object_mask (H, W); render_with / render_without the two final renders;
+    albedo_range the out-of-[0, 1] report; stats numbers for the report
+    (timings, plate reproduction, metrics against truth when present);
+    outputs written file paths by role.
+    """
+
+    composite: np.ndarray
+    mode: str
+    plate: np.ndarray
+    albedo: np.ndarray
+    irradiance: np.ndarray
+    coverage: np.ndarray
+    local_coverage: np.ndarray
+    object_mask: np.ndarray
+    render_with: np.ndarray
+    render_without: np.ndarray
+    albedo_range: AlbedoRange
+    camera: Camera
+    camera_solve: CameraSolve | None
+    spp: int
+    albedo_iterations: int
+    stats: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    outputs: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        s = {"mode": self.mode, "spp": self.spp, "albedo_iterations": self.albedo_iterations,
+             "camera": self.camera.to_dict(), "albedo": self.albedo_range.summary(),
+             "stats": self.stats, "warnings": list(self.warnings), "outputs": dict(self.outputs)}
+        if self.camera_solve is not None:
+            s["camera_solve"] = self.camera_solve.summary()
+        return s
+
+
+# --- 2. local scene -------------------------------------------------------------
+
+def build_local_meshes(camera: Camera, surfaces: list[LocalSurface], objects: list[ObjectGeometry],
+                       sun_direction=None) -> list[SurfaceMesh]:
+    """Tessellate and projectively texture-map the ``albedo`` and ``radiance`` surfaces.
+
+    A ground plane without a ``radius`` gets the patch of
+    :func:`iblkit.composite.local_scene.default_ground_extent` around the
+    objects. Raises when the camera sees none of the local scene.
+    """
+    meshes = []
+    bounds = [o.bounds for o in objects]
+    for s in surfaces:
+        if s.mode == "distant":
+            continue
+        if s.kind in ("plane", "polygon"):
+            c = r = None
+            if s.kind == "plane" and s.radius is None and bounds:
+                c, r = default_ground_extent(bounds, s.point, s.normal, sun_direction)
+            meshes.append(planar_surface_mesh(camera, s, default_radius=r, default_center=c))
+        else:
+            if "mesh" in s.extra:
+                V, F = read_obj(s.extra["mesh"])
+            else:
+                V, F = s.vertices, s.faces
+            meshes.append(subdivided_mesh(camera, s, V, F))
+    meshes = drop_hidden_cells(meshes)
+    seen = 0
+    for m in meshes:
+        if m.pixel_cover is not None:
+            seen += int(m.pixel_cover.sum())
+        else:
+            xy, z = camera.project(m.vertices)
+            seen += int(((z > 0) & (xy[:, 0] >= 0) & (xy[:, 0] <= camera.width) & (xy[:, 1] >= 0) &
+                         (xy[:, 1] <= camera.height)).sum())
+    if meshes and seen == 0:
+        raise IblkitError("the camera sees none of the local scene (no plate pixel falls on the ground plane "
+                          "or the local surfaces)",
+                          hint="check the camera (position, look_at, vfov_deg) and the ground plane's point and "
+                               "normal; the ground must be in front of the camera")
+    if not meshes:
+        raise IblkitError("the local scene is empty: every surface is 'distant'",
+                          hint="give at least one surface in 'albedo' (or 'radiance') mode, e.g. the ground plane")
+    return meshes
+
+
+def _uv_for_renderer(uv_img: np.ndarray) -> np.ndarray:
+    """Image-convention (x/W, y/H) → the renderer's mesh-array convention (OBJ: v = 0 at the bottom)."""
+    uv = np.asarray(uv_img, np.float32).copy()
+    uv[:, 1] = 1.0 - uv[:, 1]
+    return uv
+
+
+def local_scene_objects(meshes: list[SurfaceMesh], albedo_texture: np.ndarray | None,
+                        radiance_texture: np.ndarray) -> list[dict]:
+    """Scene-file object entries (issue 4 schema, arrays) for the local surfaces.
+
+    ``albedo`` surfaces: diffuse with the plate-grid albedo texture (nearest
+    filtering: one texel per pixel footprint). ``radiance`` surfaces: emissive
+    with the plate itself as texture (the billboard).
+    """
+    out = []
+    for k, m in enumerate(meshes):
+        if len(m.faces) == 0:
+            continue
+        arrays = {"vertices": m.vertices.astype(np.float32), "faces": m.faces.astype(np.uint32),
+                  "uv": _uv_for_renderer(m.uv), "normals": m.normals.astype(np.float32)}
+        if m.mode == "albedo":
+            mat = {"type": "diffuse", "texture": np.ascontiguousarray(albedo_texture, np.float32),
+                   "texture_encoding": "linear", "texture_filter": "nearest"}
+        else:
+            mat = {"type": "emissive", "texture": np.ascontiguousarray(radiance_texture, np.float32),
+                   "texture_encoding": "linear", "texture_filter": "nearest"}
+        out.append({"name": f"local_{k}_{m.name}", "mesh": arrays, "material": mat})
+    return out
+
+
+def render_local_scene(camera: Camera, lighting: Lighting, local_objects: list[dict], objects: list[dict], *,
+                       spp: int, seed: int, max_depth: int, aovs=("mask",), area_lights=()):
+    """Render the local scene (and the objects) from the plate camera with iblkit's renderer."""
+    from iblkit.render import render
+    scene = {"camera": camera.to_dict(), **lighting.scene_entries(),
+             "objects": list(local_objects) + list(objects),
+             "render": {"max_depth": int(max_depth), "spp": int(spp), "seed": int(seed)}}
+    if area_lights:
+        scene["area_lights"] = list(area_lights)
+    return render(scene, spp=int(spp), seed=int(seed), aovs=tuple(aovs))
+
+
+# --- 3. albedo ------------------------------------------------------------------
+
+def recover_albedo(plate: np.ndarray, camera: Camera, meshes: list[SurfaceMesh], lighting: Lighting, *,
+                   spp: int, seed: int, max_depth: int, iterations: int = 0, area_lights=()):
+    """Albedo of the local scene = π · plate radiance / irradiance (the chapter's Fig. 6.21).
+
+    Iteration 0 renders the local scene as a uniform 50 % gray Lambertian
+    stand-in under the recovered light (probe without the sun + the explicit
+    sun; radiance-mode surfaces glow with the plate), so that the render is
+    L₀ = ρ₀ E₀/π at every covered pixel and E₀ = π L₀ / ρ₀. Interreflection
+    among local surfaces is computed with ρ₀; each further iteration (the
+    chapter's suggestion) re-renders with the last albedo ρₖ as texture and
+    takes Eₖ = π Lₖ / ρₖ (valid per pixel because each pixel's footprint holds
+    exactly one texel), ρₖ₊₁ = π P / Eₖ.
+
+    Returns (albedo, irradiance, coverage): (H, W, 3), (H, W, 3), (H, W) with
+    coverage 1 on pixels whose whole footprint is on an albedo surface.
+    """
+    H, W = plate.shape[:2]
+    cover = np.zeros((H, W), np.float32)
+    for m in meshes:
+        if m.mode == "albedo" and m.pixel_cover is not None:
+            cover = np.maximum(cover, m.pixel_cover.astype(np.float32))
+    has_mesh = any(m.mode == "albedo" and m.pixel_cover is None for m in meshes)
+    rho_render = np.full((H, W, 3), STAND_IN_ALBEDO, np.float32)
+    E = None
+    for k in range(iterations + 1):
+        objs = local_scene_objects(meshes, rho_render, plate)
+        res = render_local_scene(camera, lighting, objs, [], spp=spp, seed=seed, max_depth=max_depth,
+                                 area_lights=area_lights)
+        if has_mesh and k == 0 and "mask" in res.aovs:
+            # non-planar surfaces: the pixels whose whole footprint the render sees on them
+            kinds = {o["name"]: m for o, m in zip(objs, (m for m in meshes if len(m.faces)))}
+            for i, nm in enumerate(res.object_names):
+                m = kinds.get(nm)
+                if m is not None and m.mode == "albedo" and m.pixel_cover is None:
+                    full = res.aovs["mask"][..., i] >= 1.0 - 1e-6
+                    cover = np.maximum(cover, full.astype(np.float32))
+        E_new = irradiance_from_stand_in(res.image, rho_render)
+        if E is None:
+            E = E_new
+        else:
+            ok = np.isfinite(E_new) & (rho_render > 1e-4)
+            E = np.where(ok, E_new, E)
+        rho = albedo_from_irradiance(plate, E, cover)
+        # render the next iteration with this albedo (negative noise values make no material)
+        rho_render = np.where(cover[..., None] > 0, np.maximum(rho, 0.0), STAND_IN_ALBEDO).astype(np.float32)
+    E = np.where(cover[..., None] > 0, np.nan_to_num(E), 0.0).astype(np.float32)
+    return rho, E, cover
+
+
+# --- 4–5. the composite -----------------------------------------------------------
+
+def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None, *, spp: int = 256,
+                    mode: str = "differential", albedo_iterations: int = 0, albedo_spp: int | None = None,
+                    albedo_seed: int | None = None, max_albedo_violation: float = 0.05,
+                    figure: bool = True) -> CompositeResult:
+    """Composite the objects of *cs* into its plate; write the outputs to *out_dir* when given.
+
+    spp : samples per pixel of the final renders (and of the albedo render
+        unless ``albedo_spp``). mode : ``differential`` (default) or ``full``.
+    albedo_iterations : extra albedo iterations (interreflection refinement).
+    albedo_seed : seed of the albedo render; by default the final renders' seed,
+        so that all renders share their random numbers (see the module docstring).
+    max_albedo_violation : largest fraction of local-scene pixels allowed to
+        have albedo > 1 before the composite is refused (exit 3).
+    """
+    if mode not in MODES:
+        raise IblkitError(f"unknown compositing mode {mode!r}", hint="use 'differential' or 'full'")
+    if isinstance(spp, bool) or not isinstance(spp, (int, np.integer)) or spp < 1:
+        raise IblkitError(f"spp must be a positive integer, got {spp!r}")
+    if isinstance(albedo_iterations, bool) or not isinstance(albedo_iterations, (int, np.integer)) or \
+            not 0 <= albedo_iterations <= 20:
+        raise IblkitError(f"albedo iterations must be an integer in [0, 20], got {albedo_iterations!r}")
+    t0 = time.perf_counter()
+    timings = {}
+    cam = cs.camera
+    plate = np.ascontiguousarray(cs.plate[..., :3], np.float32)
+    check_plate_size(plate, cam.width, cam.height, cs.plate_path)
+    if not np.isfinite(plate).all():
+        raise IblkitError("the plate has NaN or infinite pixels", path=cs.plate_path)
+    warns = list(cs.camera_solve.warnings) if cs.camera_solve is not None else []
+    geoms = [load_object_geometry(o, None, f"objects[{i}]") for i, o in enumerate(cs.objects)]
+    ground = next((s for s in cs.local if s.kind == "plane"), None)
+    warns += check_objects(geoms, cam, ground.point if ground is not None else None,
+                           ground.normal if ground is not None else None)
+    sun_dir = cs.lighting.sun["direction"] if cs.lighting.sun is not None else None
+    meshes = build_local_meshes(cam, cs.local, geoms, sun_dir)
+    timings["local_scene_s"] = time.perf_counter() - t0
+
+    t = time.perf_counter()
+    aspp = int(albedo_spp or spp)
+    aseed = cs.seed if albedo_seed is None else int(albedo_seed)
+    albedo, irradiance, cover = recover_albedo(plate, cam, meshes, cs.lighting, spp=aspp, seed=aseed,
+                                               max_depth=cs.max_depth, iterations=int(albedo_iterations),
+                                               area_lights=cs.area_lights)
+    timings["albedo_s"] = time.perf_counter() - t
+    rng = albedo_out_of_range(albedo, cover)
+    msg = check_albedo_range(rng, max_fraction=max_albedo_violation)
+    if msg:
+        warns.append(msg)
+
+    t = time.perf_counter()
+    rho_tex = np.where(cover[..., None] > 0, np.maximum(albedo, 0.0), 0.0).astype(np.float32)
+    local_objs = local_scene_objects(meshes, rho_tex, plate)
+    without = render_local_scene(cam, cs.lighting, local_objs, [], spp=spp, seed=cs.seed, max_depth=cs.max_depth,
+                                 area_lights=cs.area_lights)
+    timings["render_without_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    with_ = render_local_scene(cam, cs.lighting, local_objs, cs.objects, spp=spp, seed=cs.seed,
+                               max_depth=cs.max_depth, area_lights=cs.area_lights)
+    timings["render_with_s"] = time.perf_counter() - t
+    nloc = len(local_objs)
+    mask_w = with_.aovs["mask"]
+    object_mask = np.clip(mask_w[..., nloc:].sum(-1), 0.0, 1.0).astype(np.float32) if mask_w.shape[-1] > nloc \
+        else np.zeros(plate.shape[:2], np.float32)
+    local_cov = np.clip(without.aovs["mask"][..., :nloc].sum(-1), 0.0, 1.0).astype(np.float32)
+    R1, R0 = with_.image, without.image
+    if mode == "differential":
+        comp = differential_composite(plate, R1, R0, object_mask)
+    else:
+        comp = full_composite(plate, R1, R0, object_mask, local_cov)
+
+    covered = cover > 0
+    stats = {"timings": timings, "local_pixels": int(covered.sum()),
+             "object_pixels": float(object_mask.sum()),
+             "unchanged_pixels": int((comp == plate).all(-1).sum())}
+    if covered.any():
+        rel = np.abs(R0[covered] - plate[covered]) / np.maximum(np.abs(plate[covered]), 1e-30)
+        stats["plate_reproduction_median_rel"] = float(np.median(rel))
+        stats["plate_reproduction_p99_rel"] = float(np.quantile(rel, 0.99))
+    if cs.truth:
+        from iblkit.composite.metrics import truth_metrics
+        stats["truth"] = truth_metrics(comp, albedo, cover, plate, cs.truth)
+    timings["total_s"] = time.perf_counter() - t0
+    res = CompositeResult(comp, mode, plate, albedo, irradiance, cover, local_cov, object_mask, R1, R0, rng,
+                          cam, cs.camera_solve, int(spp), int(albedo_iterations), stats, warns)
+    for w in warns:
+        warnings.warn(w, stacklevel=2)
+    if out_dir is not None:
+        write_composite_outputs(res, out_dir, figure=figure)
+    return res
+
+
+# --- 6. outputs ---------------------------------------------------------------------
+
+def write_composite_outputs(res: CompositeResult, out_dir: str | os.PathLike, *, figure: bool = True) -> dict:
+    """Write composite.exr/.png, albedo.exr, irradiance.exr, object_mask.exr, the out-of-range mask,
+    the two renders, composite.json and the figure plate | irradiance | albedo | composite."""
+    from iblkit.io import atomic_output, tonemap_srgb, write_image
+    from iblkit.io.preview import auto_exposure
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {}
+
+    def put(role, name, arr, **kw):
+        p = out / name
+        write_image(p, arr, **kw)
+        paths[role] = str(p)
+
+    ev = auto_exposure(res.plate)
+    put("composite", "composite.exr", res.composite)
+    put("preview", "composite.png", tonemap_srgb(res.composite, ev))
+    a = np.concatenate([res.albedo, res.coverage[..., None]], -1)
+    put("albedo", "albedo.exr", a)
+    put("irradiance", "irradiance.exr", np.concatenate([res.irradiance, res.coverage[..., None]], -1))
+    put("object_mask", "object_mask.exr", res.object_mask[..., None])
+    put("albedo_out_of_range", "albedo_out_of_range.png",
+        np.repeat(res.albedo_range.mask[..., None].astype(np.float32), 3, -1))
+    put("render_with", "render_with_objects.exr", res.render_with)
+    put("render_without", "render_without_objects.exr", res.render_without)
+    if figure:
+        p = out / "composite_figure.png"
+        composite_figure(p, res.plate, res.irradiance, res.albedo, res.composite, res.coverage)
+        paths["figure"] = str(p)
+    res.outputs = paths
+    with atomic_output(out / "composite.json") as tmp:
+        Path(tmp).write_text(json.dumps(res.summary(), indent=2, default=_jsonable))
+    paths["summary"] = str(out / "composite.json")
+    res.outputs = paths
+    return paths
+
+
+def _jsonable(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    return str(o)
+
+
+def composite_figure(path, plate, irradiance, albedo, composite, coverage) -> None:
+    """Four panels side by side: plate | irradiance | albedo | composite (tone-mapped previews)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from iblkit.io import atomic_output, tonemap_srgb
+    from iblkit.io.preview import auto_exposure, srgb_encode
+    ev = auto_exposure(plate)
+    cov = coverage > 0
+    e_ev = auto_exposure(irradiance, mask=cov) if cov.any() else 0.0
+    panels = [("plate", tonemap_srgb(plate, ev)), ("irradiance E (local scene)", tonemap_srgb(irradiance, e_ev)),
+              ("albedo ρ = πL/E (magenta: outside [0, 1])", None), ("composite", tonemap_srgb(composite, ev))]
+    alb = srgb_encode(np.clip(albedo, 0, 1))
+    bad = cov & ((albedo > 1) | (albedo < 0)).any(-1)
+    alb[bad] = (1.0, 0.0, 1.0)
+    panels[2] = (panels[2][0], alb)
+    h, w = plate.shape[:2]
+    fig, axes = plt.subplots(1, 4, figsize=(16, 16 * h / w / 4 + 0.6), dpi=100)
+    for ax, (title, img) in zip(axes, panels):
+        ax.imshow(np.clip(img, 0, 1))
+        ax.set_title(title, fontsize=9)
+        ax.axis("off")
+    fig.tight_layout()
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
+# --- inputs ---------------------------------------------------------------------------
+
+def _read_plate(path) -> np.ndarray:
+    from iblkit.io import load_image
+    img = load_image(path)
+    if not img.is_float:
+        raise IblkitError("the plate is an integer image, not linear radiance", path=path,
+                          hint="give the plate as a linear HDR file (EXR/HDR/PFM) in the probe's units")
+    px = img.pixels
+    if px.shape[2] < 3:
+        px = np.repeat(px[..., :1], 3, -1)
+    return np.ascontiguousarray(px[..., :3], np.float32)
+
+
+def _objects_absolute(objs: list, base: Path) -> list[dict]:
+    out = []
+    for i, o in enumerate(objs):
+        if not isinstance(o, dict):
+            raise IblkitError("must be a table", path=f"objects[{i}]")
+        o = copy.deepcopy(o)
+        if isinstance(o.get("mesh"), str) and not os.path.isabs(o["mesh"]):
+            o["mesh"] = str((base / o["mesh"]).resolve())
+        out.append(o)
+    return out
+
+
+def solve_camera_from_points(points_csv, width: int, height: int, *, vfov_deg: float | None = None) -> CameraSolve:
+    """``--points``: solve the plate camera from a CSV of x_px, y_px, X, Y, Z.
+
+    With ≥ 6 points the focal length is solved unless ``vfov_deg`` is given;
+    with 4–5 points ``vfov_deg`` is required.
+    """
+    xy, XYZ = read_points_csv(points_csv)
+    if len(xy) < 6 and vfov_deg is None:
+        raise IblkitError(f"{len(xy)} correspondences and no known focal length: solving the focal length "
+                          "needs at least 6", path=points_csv,
+                          hint="mark 6 or more points, or give the camera's vfov_deg in the scene")
+    try:
+        return solve_camera_pnp(xy, XYZ, width, height, vfov_deg=vfov_deg if len(xy) < 6 else None)
+    except IblkitError as e:
+        raise IblkitError(e.message, path=points_csv, hint=e.hint) from None
+
+
+def downsample_scene(cs: CompositeScene, factor: int) -> CompositeScene:
+    """The same scene at 1/factor resolution: the plate box-downsampled (a box-filtered pixel of the
+    small plate is the mean of the big one's), the camera's pixel grid divided, the field of view kept."""
+    import dataclasses
+    from iblkit.composite.metrics import box_downsample
+    f = int(factor)
+    if f == 1:
+        return cs
+    if f < 1 or cs.camera.width % f or cs.camera.height % f:
+        raise IblkitError(f"downsample factor {factor} must divide the plate size "
+                          f"{cs.camera.width}×{cs.camera.height}")
+    cam = dataclasses.replace(cs.camera, width=cs.camera.width // f, height=cs.camera.height // f)
+    return dataclasses.replace(cs, plate=box_downsample(cs.plate, f), camera=cam)
+
+
+def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None = None, *, spp: int = 256,
+                    mode: str = "differential", albedo_iterations: int = 0, points=None,
+                    albedo_spp: int | None = None, figure: bool = True, seed: int = 0,
+                    max_depth: int | None = None, downsample: int = 1) -> CompositeResult:
+    """Everything from a shoot folder (layout in ``shared/data/README.md``).
+
+    Assembles the probe (:func:`iblkit.capture.assemble_shoot`), recovers the
+    sun and the sun-free probe (:func:`iblkit.sun.recover_sun_from_shoot`),
+    reads the plate, camera, ground plane and objects from ``scene.json``,
+    and composites. ``points``: a CSV of correspondences to solve the camera
+    from instead of the scene's camera. With the shoot's truth files present
+    the result's ``stats['truth']`` holds the comparison.
+    """
+    folder = Path(folder)
+    shoot_json = folder / "shoot.json"
+    if not shoot_json.is_file():
+        raise IblkitError("not a shoot folder (no shoot.json)", path=folder)
+    cal = json.loads(shoot_json.read_text())
+    scene_path = folder / cal.get("scene", "scene.json")
+    plate_path = folder / cal.get("plate", "plate.exr")
+    if not scene_path.is_file():
+        raise IblkitError("the shoot has no scene file (camera, ground plane, objects)", path=scene_path)
+    lighting = lighting_from_shoot(folder)
+    cs = scene_from_dict(json.loads(scene_path.read_text()), base=folder, plate_path=plate_path,
+                         lighting=lighting, points=points, source=str(scene_path))
+    cs.seed = int(seed)
+    if max_depth is not None:
+        cs.max_depth = int(max_depth)
+    cs.truth = truth_files(folder)
+    cs = downsample_scene(cs, downsample)
+    return composite_scene(cs, out_dir, spp=spp, mode=mode, albedo_iterations=albedo_iterations,
+                           albedo_spp=albedo_spp, figure=figure)
+
+
+def truth_files(folder) -> dict:
+    """Paths of a synthetic shoot's ground truth (empty for a real shoot)."""
+    folder = Path(folder)
+    t = {}
+    for key, name in (("composite", "truth_composite.exr"), ("plate", "plate.exr"), ("albedo", "ground_albedo.exr"),
+                      ("object_mask", "object_mask.exr"), ("relnoise", "truth_composite_relnoise.exr")):
+        if (folder / name).is_file():
+            t[key] = str(folder / name)
+    return t if "composite" in t else {}
+
+
+def lighting_from_shoot(folder) -> Lighting:
+    """The probe without the sun (plate units) and the explicit sun, from the capture and sun stages."""
+    try:
+        from iblkit.sun import recover_sun_from_shoot
+    except ImportError:
+        raise IblkitError("the sun stage (iblkit.sun.recover_sun_from_shoot) is not available in this "
+                          "installation", hint="composite from a scene file with an explicit probe and sun") from None
+    sr = recover_sun_from_shoot(folder)
+    probe = _sun_result_probe_nosun(sr)
+    sun = None
+    if getattr(sr, "found", True) and getattr(sr, "radiance", None) is not None:
+        sun = {"direction": np.asarray(sr.direction, float).tolist(), "diameter_deg": float(sr.diameter_deg),
+               "radiance": np.asarray(sr.radiance, float).tolist()}
+    return Lighting(probe=probe, mapping="mirrorball", rotation_deg=0.0, sun=sun)
+
+
+def _sun_result_probe_nosun(sr) -> np.ndarray:
+    for name in ("probe_nosun", "probe_no_sun"):
+        p = getattr(sr, name, None)
+        if p is not None:
+            return np.asarray(p, np.float32)
+    raise IblkitError("the sun stage returned no sun-free probe (probe_nosun)")
+
+
+def scene_from_dict(d: dict, *, base, plate_path=None, lighting: Lighting | None = None, points=None,
+                    source: str | None = None) -> CompositeScene:
+    """A composite scene from a dict: issue 4's scene schema plus the compositing keys.
+
+    Keys: ``camera`` (or ``camera_points`` CSV), ``plate``, ``environment``
+    (the probe *without* the sun, in plate units), ``sun`` (table or a
+    sun.json path), ``ground_plane`` (an ``albedo`` plane), ``local_scene``
+    (list of {type plane|polygon|mesh, mode albedo|radiance|distant, …}),
+    ``objects``, ``render`` {max_depth, seed}, ``composite`` {mode, spp,
+    albedo_iterations}.
+    """
+    import difflib
+    base = Path(base)
+    allowed = {"camera", "camera_points", "plate", "environment", "sun", "ground_plane", "local_scene",
+               "objects", "render", "composite", "area_lights"}
+    for k in d:
+        if k.startswith("_"):
+            continue
+        if k not in allowed:
+            m = difflib.get_close_matches(k, allowed, n=1)
+            raise IblkitError(f"unknown key {k!r}", path=source,
+                              hint=f"did you mean {m[0]!r}?" if m else f"allowed: {', '.join(sorted(allowed))}")
+    if plate_path is None:
+        if "plate" not in d:
+            raise IblkitError("missing key 'plate' (the background photograph, linear HDR)", path=source)
+        plate_path = base / d["plate"]
+    plate = _read_plate(plate_path)
+    H, W = plate.shape[:2]
+    solve = None
+    pts = points or (base / d["camera_points"] if "camera_points" in d else None)
+    if pts is not None:
+        cam_d = d.get("camera", {}) or {}
+        vfov = cam_d.get("vfov_deg")
+        solve = solve_camera_from_points(pts, int(cam_d.get("width", W)), int(cam_d.get("height", H)),
+                                         vfov_deg=vfov)
+        camera = solve.camera
+    else:
+        if "camera" not in d:
+            raise IblkitError("missing key 'camera'", path=source,
+                              hint="give the camera, or correspondences with --points points.csv")
+        camera = camera_from_dict(d["camera"], where=f"{source}: camera" if source else "camera")
+    local = []
+    if d.get("ground_plane") is not None:
+        local.append(ground_surface_from_scene(d["ground_plane"]))
+    for i, s in enumerate(d.get("local_scene", []) or []):
+        local.append(parse_local_surface(s, f"local_scene[{i}]"))
+    if not local:
+        raise IblkitError("no local scene: give a 'ground_plane' or 'local_scene' surfaces", path=source)
+    objects = _objects_absolute(d.get("objects", []) or [], base)
+    if lighting is None:
+        lighting = _lighting_from_dict(d, base, source)
+    r = d.get("render", {}) or {}
+    cs = CompositeScene(plate=plate, camera=camera, local=local, objects=objects, lighting=lighting,
+                        max_depth=int(r.get("max_depth", 10)), seed=int(r.get("seed", 0)),
+                        plate_path=str(plate_path), camera_solve=solve, source=source,
+                        area_lights=list(d.get("area_lights", []) or []))
+    return cs
+
+
+def _lighting_from_dict(d, base: Path, source) -> Lighting:
+    env = d.get("environment")
+    if not isinstance(env, dict) or "file" not in env:
+        raise IblkitError("missing 'environment.file': the probe without the sun, in plate units", path=source)
+    f = env["file"]
+    if isinstance(f, str):
+        f = str((base / f).resolve())
+        if not os.path.isfile(f):
+            raise IblkitError("probe file not found", path=f)
+    sun = d.get("sun")
+    if isinstance(sun, str):
+        p = (base / sun)
+        if not p.is_file():
+            raise IblkitError("sun file not found", path=p)
+        sun = json.loads(p.read_text())
+    if sun is not None:
+        for k in ("direction", "diameter_deg", "radiance"):
+            if k not in sun:
+                raise IblkitError(f"the sun needs {k!r}", path=source)
+        sun = {k: sun[k] for k in ("direction", "diameter_deg", "radiance")}
+    return Lighting(probe=f, mapping=env.get("mapping", "mirrorball"), rotation_deg=env.get("rotation_deg", 0.0),
+                    sun=sun)
+
+
+def load_composite_scene(path) -> CompositeScene:
+    """Read a composite scene file (TOML or JSON) → :class:`CompositeScene`."""
+    path = Path(path)
+    if not path.is_file():
+        raise IblkitError("scene file not found", path=path)
+    text = path.read_text()
+    try:
+        if path.suffix.lower() == ".toml":
+            import tomllib
+            d = tomllib.loads(text)
+        else:
+            d = json.loads(text)
+    except Exception as e:  # noqa: BLE001 - any parse error is the user's file
+        raise IblkitError(f"cannot parse: {e}", path=path) from None
+    return scene_from_dict(d, base=path.parent, source=str(path))
+
+
+def composite_scene_file(path, out_dir=None, *, spp: int | None = None, mode: str | None = None,
+                         albedo_iterations: int | None = None, points=None, figure: bool = True,
+                         downsample: int = 1) -> CompositeResult:
+    """``iblkit composite scene.toml``: a scene file that names the plate, probe, sun and local scene."""
+    path = Path(path)
+    if not path.is_file():
+        raise IblkitError("scene file not found", path=path)
+    if points is not None:
+        text = path.read_text()
+        import tomllib
+        d = tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
+        cs = scene_from_dict(d, base=path.parent, points=points, source=str(path))
+        c = d.get("composite", {}) or {}
+    else:
+        cs = load_composite_scene(path)
+        text = path.read_text()
+        import tomllib
+        d = tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
+        c = d.get("composite", {}) or {}
+    allowed = {"mode", "spp", "albedo_iterations", "albedo_spp"}
+    for k in c:
+        if k not in allowed:
+            import difflib
+            m = difflib.get_close_matches(k, allowed, n=1)
+            raise IblkitError(f"unknown key {k!r}", path=f"{path}: composite",
+                              hint=f"did you mean {m[0]!r}?" if m else f"allowed: {', '.join(sorted(allowed))}")
+    cs = downsample_scene(cs, downsample)
+    return composite_scene(cs, out_dir, spp=int(spp or c.get("spp", 256)), mode=mode or c.get("mode", "differential"),
+                           albedo_iterations=int(albedo_iterations if albedo_iterations is not None
+                                                 else c.get("albedo_iterations", 0)),
+                           albedo_spp=c.get("albedo_spp"), figure=figure)

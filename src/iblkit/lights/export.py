@@ -1,0 +1,239 @@
+"""Write light sets: lights.json (read by :mod:`iblkit.render`), RADIANCE, Mitsuba 3.
+
+lights.json (``"format": "iblkit-lights/1"``)::
+
+    {"format": "iblkit-lights/1", "method": "median-cut", "source_image": "/abs/probe.exr",
+     "lights": [{"type": "disk", "direction": [x, y, z], "solid_angle": Ω,
+                 "radiance": [r, g, b], "irradiance": [r, g, b], "illum": false,
+                 "label": 1, "pixels": 1234}, …],
+     "residual_map": "residual.exr" | null}
+
+* direction: unit vector towards the light, world frame = probe frame (+Y up);
+* solid_angle: sr of the light's region; radiance: the region's mean radiance
+  (for ``illum`` source lights: the mean radiance above the residual's fill);
+* irradiance = radiance × solid_angle = ∫_region L dΩ: what the light adds to
+  the irradiance of a surface facing it (the renderer models each light as a
+  uniform cone of that solid angle and radiance);
+* label: the light's value in the label image; pixels: its pixel count;
+* residual_map: the environment still to be rendered with the lights (the map
+  with the source regions filled), relative to the folder of lights.json, or
+  null when the lights stand for the whole map.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from iblkit.errors import IblkitError
+from iblkit.lights._common import Lights
+
+FORMAT = "iblkit-lights/1"
+
+
+def cone_angle_degrees(solid_angle) -> np.ndarray:
+    """Full apex angle (degrees) of the cone of *solid_angle* sr: Ω = 2π(1 − cos(α/2))."""
+    om = np.clip(np.asarray(solid_angle, dtype=np.float64), 0.0, 4.0 * np.pi)
+    return np.degrees(2.0 * np.arccos(np.clip(1.0 - om / (2.0 * np.pi), -1.0, 1.0)))
+
+
+def lights_document(lights: Lights, *, source_image: str | None = None, residual_map: str | None = None) -> dict:
+    """The lights.json document (a dict) of a light set."""
+    rad = lights.radiance
+    items = []
+    for i in range(len(lights)):
+        items.append({
+            "type": "disk",
+            "direction": [float(v) for v in lights.directions[i]],
+            "solid_angle": float(lights.solid_angles[i]),
+            "radiance": [float(v) for v in rad[i]],
+            "irradiance": [float(v) for v in lights.power[i]],
+            "illum": bool(lights.illum[i]),
+            "label": int(lights.label_ids[i]),
+            "pixels": int(lights.pixels[i]),
+        })
+    return {"format": FORMAT, "method": lights.method, "source_image": source_image,
+            "lights": items, "residual_map": residual_map}
+
+
+def write_lights_json(path, lights: Lights, *, source_image=None, residual_map=None) -> Path:
+    """Write lights.json atomically (see the module docstring for the schema)."""
+    from iblkit.io import atomic_output
+    doc = lights_document(lights, source_image=None if source_image is None else os.fspath(source_image),
+                          residual_map=None if residual_map is None else os.fspath(residual_map))
+    path = Path(path)
+    with atomic_output(path) as tmp:
+        tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    return path
+
+
+def read_lights_json(path) -> dict:
+    """Read and check a lights.json; returns the document with numpy arrays added under ``"arrays"``
+    (directions (N, 3), solid_angles (N,), radiance (N, 3), irradiance (N, 3), illum (N,)) and
+    ``residual_map`` resolved against the file's folder."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise IblkitError("lights file not found", path=path) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise IblkitError(f"cannot read lights JSON: {e}", path=path) from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise IblkitError(f'not an iblkit lights file (expected "format": "{FORMAT}")', path=path)
+    try:
+        ls = doc["lights"]
+        arrays = {
+            "directions": np.array([x["direction"] for x in ls], dtype=np.float64).reshape(-1, 3),
+            "solid_angles": np.array([x["solid_angle"] for x in ls], dtype=np.float64),
+            "radiance": np.array([x["radiance"] for x in ls], dtype=np.float64).reshape(-1, 3),
+            "irradiance": np.array([x["irradiance"] for x in ls], dtype=np.float64).reshape(-1, 3),
+            "illum": np.array([bool(x.get("illum", False)) for x in ls]),
+        }
+    except (KeyError, TypeError, ValueError) as e:
+        raise IblkitError(f"malformed light entry: {e}", path=path) from None
+    doc = dict(doc)
+    doc["arrays"] = arrays
+    if doc.get("residual_map"):
+        doc["residual_map"] = str((path.parent / doc["residual_map"]).resolve())
+    return doc
+
+
+def radiance_text(lights: Lights, *, source_image: str | None = None, residual_map: str | None = None) -> str:
+    """RADIANCE scene description of the lights.
+
+    Distant lights are ``light`` materials on ``source`` primitives; area
+    lights of concentrated sources are ``illum`` (light for illumination
+    computations, invisible when seen directly, as in Fiat Lux). A ``source``
+    takes the direction and the full angle of a cone of the light's solid
+    angle; the material its radiance (probe units: W/sr/m² if calibrated).
+    """
+    rad = lights.radiance
+    ang = cone_angle_degrees(lights.solid_angles)
+    lines = [f"# iblkit lights ({lights.method}): {len(lights)} distant lights"
+             + (f" from {source_image}" if source_image else ""),
+             "# frame: iblkit world = probe frame (right-handed, +Y up); radiance in the probe's units",
+             "# light+source: distant light; illum+source: area light of a concentrated source"]
+    if residual_map:
+        lines.append(f"# the rest of the environment: {residual_map} (lat-long, iblkit convention)")
+    for i in range(len(lights)):
+        lab = int(lights.label_ids[i])
+        r, g, b = (float(v) for v in rad[i])
+        x, y, z = (float(v) for v in lights.directions[i])
+        if lights.illum[i]:
+            mat, geo = f"iblkit_illum_{lab}", f"iblkit_area_{lab}"
+            lines += ["", f"void illum {mat}", "0", "0", f"3 {r:.9g} {g:.9g} {b:.9g}"]
+        else:
+            mat, geo = f"iblkit_light_{lab}", f"iblkit_distant_{lab}"
+            lines += ["", f"void light {mat}", "0", "0", f"3 {r:.9g} {g:.9g} {b:.9g}"]
+        lines += ["", f"{mat} source {geo}", "0", "0", f"4 {x:.9g} {y:.9g} {z:.9g} {float(ang[i]):.9g}"]
+    return "\n".join(lines) + "\n"
+
+
+def mitsuba_text(lights: Lights, *, residual_map: str | None = None) -> str:
+    """Mitsuba 3 scene fragment: one ``directional`` emitter per light (irradiance = ∫ L dΩ of its region,
+    propagating along −direction), plus an ``envmap`` of the residual map when there is one.
+
+    The envmap is rotated 180° about +Y: Mitsuba's lat-long puts −Z at the
+    image's left edge, iblkit's at its centre.
+    """
+    lines = ['<scene version="3.0.0">',
+             f"    <!-- iblkit lights ({lights.method}): {len(lights)} lights; frame +Y up -->"]
+    for i in range(len(lights)):
+        x, y, z = (-float(v) for v in lights.directions[i])
+        r, g, b = (float(v) for v in lights.power[i])
+        kind = "source" if lights.illum[i] else "light"
+        lines += [f'    <emitter type="directional" id="iblkit_{kind}_{int(lights.label_ids[i])}">',
+                  f'        <vector name="direction" x="{x:.9g}" y="{y:.9g}" z="{z:.9g}"/>',
+                  f'        <rgb name="irradiance" value="{r:.9g}, {g:.9g}, {b:.9g}"/>',
+                  "    </emitter>"]
+    if residual_map:
+        lines += ['    <emitter type="envmap" id="iblkit_residual">',
+                  f'        <string name="filename" value="{residual_map}"/>',
+                  '        <transform name="to_world">',
+                  '            <rotate y="1" angle="180"/>',
+                  "        </transform>",
+                  "    </emitter>"]
+    lines.append("</scene>")
+    return "\n".join(lines) + "\n"
+
+
+def _latlong_metadata() -> dict:
+    # iblkit's lat-long tags (no OpenEXR envmap: that would mean ImfEnvmap's convention, 180° off).
+    from iblkit.probe import envmap_metadata
+    return envmap_metadata("latlong", "iblkit")
+
+
+def _write_text(path, text: str) -> Path:
+    from iblkit.io import atomic_output
+    path = Path(path)
+    with atomic_output(path) as tmp:
+        tmp.write_text(text)
+    return path
+
+
+def write_radiance(path, lights: Lights, **kw) -> Path:
+    """Write :func:`radiance_text` atomically."""
+    return _write_text(path, radiance_text(lights, **kw))
+
+
+def write_mitsuba(path, lights: Lights, **kw) -> Path:
+    """Write :func:`mitsuba_text` atomically."""
+    return _write_text(path, mitsuba_text(lights, **kw))
+
+
+def write_labels(path, labels: np.ndarray) -> Path:
+    """Write a label image: float32 single-channel EXR (exact integers up to 2²⁴)."""
+    from iblkit.io import write_image
+    lab = np.asarray(labels)
+    if lab.max(initial=0) >= 2 ** 24:
+        raise IblkitError("too many labels for a float32 label image", path=path)
+    return write_image(path, lab.astype(np.float32), metadata=_latlong_metadata())
+
+
+def label_preview(labels: np.ndarray) -> np.ndarray:
+    """An sRGB-ready (H, W, 3) picture of the regions: each region a distinct colour
+    (golden-ratio hues, deterministic), borders dark."""
+    lab = np.asarray(labels)
+    n = int(lab.max(initial=0))
+    k = np.arange(n + 1)
+    hue = (k * 0.6180339887) % 1.0
+    rgb = np.stack([0.5 + 0.5 * np.cos(2 * np.pi * (hue + o)) for o in (0.0, 1 / 3, 2 / 3)], axis=1)
+    rgb = 0.15 + 0.8 * rgb
+    rgb[0] = 0.0
+    img = rgb[lab]
+    edge = np.zeros(lab.shape, bool)
+    edge[:, 1:] |= lab[:, 1:] != lab[:, :-1]
+    edge[1:, :] |= lab[1:, :] != lab[:-1, :]
+    img[edge] *= 0.3
+    return img
+
+
+def export_lights(out_dir, lights: Lights, *, source_image=None, residual: np.ndarray | None = None,
+                  residual_in_json: bool = True) -> dict:
+    """Write every output of a light set into *out_dir*; returns {name: path}.
+
+    lights.json, lights.rad (RADIANCE), lights_mitsuba.xml, labels.exr (label
+    image), labels_preview.png and, with *residual*, residual.exr
+    (lat-long, iblkit convention); ``residual_in_json=False`` writes the
+    residual but leaves ``residual_map`` null (its light is in the lights).
+    """
+    from iblkit.io import write_image, write_preview
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {}
+    res_name = None
+    if residual is not None:
+        files["residual"] = write_image(out / "residual.exr", np.asarray(residual, dtype=np.float32),
+                                        metadata=_latlong_metadata())
+        if residual_in_json:
+            res_name = "residual.exr"
+    src = None if source_image is None else str(Path(source_image).resolve())
+    files["labels"] = write_labels(out / "labels.exr", lights.labels)
+    # The preview's colours are linear; write_preview encodes them as sRGB at 0 EV.
+    files["labels_preview"] = write_preview(out / "labels_preview.png", label_preview(lights.labels), exposure=0.0)
+    files["radiance_scene"] = write_radiance(out / "lights.rad", lights, source_image=src, residual_map=res_name)
+    files["mitsuba"] = write_mitsuba(out / "lights_mitsuba.xml", lights, residual_map=res_name)
+    files["json"] = write_lights_json(out / "lights.json", lights, source_image=src, residual_map=res_name)
+    return {k: str(v) for k, v in files.items()}

@@ -1,0 +1,239 @@
+"""The renderer's public API: ``load_scene``, ``render``, ``write_render``."""
+from __future__ import annotations
+
+import copy
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from iblkit.errors import IblkitError
+from iblkit.render.schema import read_scene_file, validate_scene
+
+DEFAULT_AOVS = ("albedo", "normal", "depth", "mask")
+KNOWN_AOVS = ("albedo", "normal", "depth", "mask")
+
+
+@dataclass
+class Scene:
+    """A validated scene: ``spec`` is the normalised dict (defaults filled, paths absolute)."""
+
+    spec: dict
+    source: str | None = None
+    _env_cache: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def object_names(self) -> list[str]:
+        return [o["name"] for o in self.spec["objects"]]
+
+    def describe(self, key: str) -> str:
+        """'file: key' for messages."""
+        return f"{self.source}: {key}" if self.source else key
+
+    def environment_image(self) -> np.ndarray:
+        env = self.spec["environment"]
+        if self._env_cache is None:
+            f = env["file"]
+            if isinstance(f, np.ndarray):
+                self._env_cache = np.asarray(f, np.float32)
+            else:
+                from iblkit.io import read_image
+                try:
+                    self._env_cache = read_image(f, channels=3, normalize=True)
+                except IblkitError as e:
+                    raise IblkitError(f"environment.file: the probe cannot be loaded: {e.message}",
+                                      path=f, hint=e.hint) from None
+        return self._env_cache
+
+
+@dataclass
+class RenderResult:
+    """A render: ``image`` float32 (H, W, 3) radiance; ``aovs`` name → array.
+
+    aovs: ``albedo`` (H, W, 3), ``normal`` (H, W, 3, world frame, first hit), ``depth``
+    (H, W, distance along the camera ray in metres, 0 on the background), ``mask`` (H, W, K)
+    per-object coverage in ``object_names`` order, and ``mask.<name>`` (H, W) for each
+    object. ``spp`` is the number of samples per pixel actually taken.
+    """
+
+    image: np.ndarray
+    aovs: dict
+    object_names: list
+    spp: int
+    seed: int
+    passes: int
+    seconds: float
+    variant: str = ""
+
+    @property
+    def samples_per_second(self) -> float:
+        h, w = self.image.shape[:2]
+        return h * w * self.spp / max(self.seconds, 1e-9)
+
+
+def load_scene(scene) -> Scene:
+    """Read and validate a scene file (TOML/JSON path) or dict; return a :class:`Scene`.
+
+    Raises :class:`iblkit.IblkitError` naming the file and key for every problem.
+    """
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, dict):
+        raw = scene
+        base, src = None, None
+        if "_base_dir" in raw:
+            base = Path(raw["_base_dir"])
+    elif isinstance(scene, (str, os.PathLike)):
+        src = str(scene)
+        raw = read_scene_file(scene)
+        base = Path(scene).resolve().parent
+    else:
+        raise IblkitError(f"load_scene: expected a path or a dict, got {type(scene).__name__}")
+    return Scene(spec=validate_scene(raw, base, src), source=src)
+
+
+def _with_overrides(scene: Scene, spp, seed, time_budget, max_depth, crop=None) -> Scene:
+    spec = dict(scene.spec)
+    if crop is not None:
+        cam = dict(spec["camera"])
+        try:
+            r0, c0, h, w = (int(v) for v in crop)
+        except (TypeError, ValueError):
+            raise IblkitError(f"crop must be (row0, col0, height, width), got {crop!r}") from None
+        if r0 < 0 or c0 < 0 or h < 1 or w < 1 or r0 + h > cam["height"] or c0 + w > cam["width"]:
+            raise IblkitError(f"crop {crop!r} lies outside the {cam['width']}×{cam['height']} frame")
+        cam["crop"] = (r0, c0, h, w)
+        spec["camera"] = cam
+    r = dict(spec["render"])
+    if spp is not None:
+        if isinstance(spp, bool) or not isinstance(spp, (int, np.integer)) or spp < 1 or spp > 2 ** 24:
+            raise IblkitError(f"spp must be an integer in [1, 2**24], got {spp!r}",
+                              hint="e.g. --spp 256")
+        r["spp"] = int(spp)
+    if seed is not None:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise IblkitError(f"seed must be a non-negative integer, got {seed!r}")
+        r["seed"] = int(seed)
+    if time_budget is not None:
+        if not isinstance(time_budget, (int, float)) or not np.isfinite(time_budget) or time_budget <= 0:
+            raise IblkitError(f"time budget must be > 0 seconds, got {time_budget!r}")
+        r["time_budget"] = float(time_budget)
+    if max_depth is not None:
+        if isinstance(max_depth, bool) or not isinstance(max_depth, (int, np.integer)) or \
+                max_depth == 0 or max_depth < -1:
+            raise IblkitError(f"max_depth must be −1 or ≥ 1, got {max_depth!r}")
+        r["max_depth"] = int(max_depth)
+    spec["render"] = r
+    return Scene(spec=spec, source=scene.source, _env_cache=scene._env_cache)
+
+
+def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_AOVS,
+           time_budget: float | None = None, max_depth: int | None = None,
+           crop=None) -> RenderResult:
+    """Render *scene* (a :class:`Scene`, path or dict) with the ``iblpath`` integrator.
+
+    spp : samples per pixel (default: the scene's ``render.spp``). With a time budget it is
+        the most that will be taken.
+    seed : base seed; pass k uses seed·2**16 + k, so identical (spp, seed) give identical
+        images, and a budget run is a prefix of the fixed-spp run.
+    time_budget : seconds; passes of ``render.pass_spp`` samples run until the next one would
+        exceed it (at least one pass).
+    aovs : any of "albedo", "normal", "depth", "mask" (first camera hit; mask = coverage).
+    max_depth : overrides ``render.max_depth`` (Mitsuba convention, 2 = direct only).
+    crop : (row0, col0, height, width): render only this window of the frame (same pixels
+        as the full frame would have there).
+    """
+    from iblkit import progress
+    from iblkit._mitsuba import mitsuba
+    from iblkit.render.build import build_mitsuba_scene
+    sc = _with_overrides(load_scene(scene), spp, seed, time_budget, max_depth, crop)
+    aovs = tuple(aovs or ())
+    for a in aovs:
+        if a not in KNOWN_AOVS:
+            import difflib
+            close = difflib.get_close_matches(a, KNOWN_AOVS, n=1)
+            raise IblkitError(f"unknown AOV {a!r}", hint=f"did you mean '{close[0]}'?" if close else
+                              f"known: {', '.join(KNOWN_AOVS)}")
+    mi = mitsuba()
+    r = sc.spec["render"]
+    mscene, integ, names = build_mitsuba_scene(sc, aovs)
+    total, budget = r["spp"], r["time_budget"]
+    cam = sc.spec["camera"]
+    npix = cam["crop"][2] * cam["crop"][3] if cam.get("crop") else cam["width"] * cam["height"]
+    # passes of ≥ pass_spp samples and about 4M samples (small crops: fewer, larger passes);
+    # a function of (spp, size) only, so the same seed gives the same image
+    per_pass = min(total, max(r["pass_spp"], (1 << 22) // max(npix, 1) // r["pass_spp"] * r["pass_spp"]))
+    n_pass = -(-total // per_pass)
+    acc = None
+    taken = 0
+    t0 = time.perf_counter()
+    with progress.bar(total=total, desc="render", unit="spp") as bar:
+        for k in range(n_pass):
+            n = min(per_pass, total - taken)
+            tp = time.perf_counter()
+            img = mi.render(mscene, integrator=integ, spp=n, seed=r["seed"] * 65536 + k)
+            arr = np.array(img, dtype=np.float64)
+            acc = arr * n if acc is None else acc + arr * n
+            taken += n
+            bar.update(n)
+            dt = time.perf_counter() - tp
+            if budget is not None and (time.perf_counter() - t0) + dt > budget:
+                break
+    seconds = time.perf_counter() - t0
+    out = (acc / taken).astype(np.float32)
+    image = np.ascontiguousarray(out[..., :3])
+    res_aovs = {}
+    c = 3
+    if "albedo" in aovs:
+        res_aovs["albedo"] = out[..., c:c + 3]
+        c += 3
+    if "normal" in aovs:
+        nrm = out[..., c:c + 3]
+        ln = np.linalg.norm(nrm, axis=-1, keepdims=True)
+        res_aovs["normal"] = np.where(ln > 0, nrm / np.maximum(ln, 1e-12), 0).astype(np.float32)
+        c += 3
+    if "depth" in aovs:
+        res_aovs["depth"] = out[..., c]
+        c += 1
+    if "mask" in aovs:
+        m = out[..., c:c + len(names)]
+        res_aovs["mask"] = np.ascontiguousarray(m)
+        for i, nm in enumerate(names):
+            res_aovs[f"mask.{nm}"] = np.ascontiguousarray(m[..., i])
+        c += len(names)
+    return RenderResult(image=image, aovs=res_aovs, object_names=list(names), spp=taken,
+                        seed=r["seed"], passes=k + 1, seconds=seconds, variant=mi.variant())
+
+
+def write_render(result: RenderResult, path, *, preview=None, aovs: bool = True,
+                 metadata: dict | None = None) -> list[str]:
+    """Write the radiance (float32 EXR, RGB) and, next to it, one EXR per AOV
+    (``<stem>.<aov>.exr``); optionally a tone-mapped PNG preview. Returns the paths written.
+    """
+    from iblkit.io import write_image, write_preview
+    path = Path(path)
+    meta = {"iblkit:spp": str(result.spp), "iblkit:seed": str(result.seed),
+            "iblkit:objects": ",".join(result.object_names)}
+    meta.update(metadata or {})
+    written = []
+    write_image(path, result.image, metadata=meta)
+    written.append(str(path))
+    if aovs:
+        for name, arr in result.aovs.items():
+            if name == "mask":
+                continue
+            p = path.with_name(f"{path.stem}.{name}{path.suffix}")
+            a = arr if arr.ndim == 3 else arr[..., None]
+            write_image(p, np.ascontiguousarray(a, np.float32))
+            written.append(str(p))
+    if preview is not None:
+        write_preview(preview, result.image)
+        written.append(str(preview))
+    return written
+
+
+def scene_copy(scene) -> dict:
+    """A deep copy of a scene dict (numpy arrays shared), for callers that edit scenes."""
+    return copy.deepcopy(scene)

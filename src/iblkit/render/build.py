@@ -1,0 +1,362 @@
+"""Normalised scene dict → Mitsuba scene (shapes, BSDFs, textures, sensor, envmap).
+
+Mitsuba does all the geometry and material work; we only translate. The
+suns are not Mitsuba emitters: they live in the integrator's config.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from iblkit._mitsuba import mitsuba
+from iblkit.errors import IblkitError
+from iblkit.render import envmap as _env
+from iblkit.render import integrator as _integ
+
+
+def _rgb(mi, v):
+    return {"type": "rgb", "value": [float(x) for x in np.broadcast_to(np.asarray(v, float), (3,))]}
+
+
+def _srgb_to_linear(x):
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def load_texture(spec, key: str, *, default_encoding: str | None = None) -> np.ndarray:
+    """A texture file or array → linear float32 H×W×3 (decoded as ``texture_encoding`` says)."""
+    src = spec["texture"]
+    enc = spec.get("texture_encoding", "auto")
+    if isinstance(src, np.ndarray):
+        img, is_float = np.asarray(src, dtype=np.float32), np.issubdtype(src.dtype, np.floating)
+        if not is_float:
+            img = img / float(np.iinfo(src.dtype).max)
+    else:
+        from iblkit.io import load_image
+        im = load_image(src, normalize=True)
+        img, is_float = im.pixels, im.is_float
+    if img.ndim == 2:
+        img = img[..., None]
+    if img.ndim != 3 or img.shape[2] == 2 or img.shape[2] > 4:
+        raise IblkitError(f"{key}: texture must be H×W×(1|3|4), got {img.shape}", path=None if
+                          isinstance(src, np.ndarray) else src)
+    img = np.repeat(img[..., :1], 3, axis=2) if img.shape[2] == 1 else img[..., :3]
+    if not np.all(np.isfinite(img)):
+        raise IblkitError(f"{key}: texture has NaN or infinite texels", path=None if
+                          isinstance(src, np.ndarray) else src)
+    if enc == "auto":
+        enc = default_encoding or ("linear" if is_float else "srgb")
+    if enc == "srgb":
+        img = _srgb_to_linear(np.clip(img, 0, 1))
+    return np.ascontiguousarray(img, dtype=np.float32)
+
+
+def _bitmap_texture(mi, spec, key, *, default_encoding=None):
+    img = load_texture(spec, key, default_encoding=default_encoding)
+    return {"type": "bitmap", "bitmap": mi.Bitmap(img), "raw": True,
+            "filter_type": spec.get("texture_filter", "bilinear"),
+            "wrap_mode": spec.get("texture_wrap", "clamp")}
+
+
+def bsdf_dict(mi, m: dict, key: str) -> dict:
+    """One material of the scene schema → a Mitsuba BSDF dict."""
+    t = m["type"]
+    refl = (_bitmap_texture(mi, m, f"{key}.texture") if "texture" in m else _rgb(mi, m.get("reflectance", 0.5)))
+    if t == "diffuse":
+        return {"type": "diffuse", "reflectance": refl}
+    if t == "mirror":
+        # a silvered ball: constant reflectivity, no Fresnel
+        return {"type": "conductor", "material": "none", "specular_reflectance": _rgb(mi, m["reflectivity"])}
+    if t == "glass":
+        return {"type": "dielectric", "int_ior": m["ior"], "ext_ior": m["ext_ior"]}
+    if t == "dielectric":
+        if m["roughness"] > 0:
+            return {"type": "roughdielectric", "int_ior": m["ior"], "ext_ior": m["ext_ior"],
+                    "distribution": "ggx", "alpha": m["roughness"]}
+        return {"type": "dielectric", "int_ior": m["ior"], "ext_ior": m["ext_ior"]}
+    if t == "plastic":
+        d = {"int_ior": m["ior"], "ext_ior": m["ext_ior"], "diffuse_reflectance": refl,
+             "specular_reflectance": _rgb(mi, [m["specular"]] * 3)}
+        if m["roughness"] > 0:
+            return {"type": "roughplastic", "distribution": "ggx", "alpha": m["roughness"], **d}
+        return {"type": "plastic", **d}
+    if t == "conductor":
+        d = ({"material": m["metal"]} if "metal" in m else
+             {"material": "none", "specular_reflectance": _rgb(mi, m["reflectivity"])})
+        if m["roughness"] > 0:
+            return {"type": "roughconductor", "distribution": "ggx", "alpha": m["roughness"], **d}
+        return {"type": "conductor", **d}
+    if t == "stone":
+        # onyx: a rough dielectric boundary over an absorbing interior (absorption in the integrator)
+        return {"type": "roughdielectric", "int_ior": m["ior"], "ext_ior": m["ext_ior"],
+                "distribution": "ggx", "alpha": max(m["roughness"], 1e-3)}
+    if t == "emissive":
+        return {"type": "diffuse", "reflectance": _rgb(mi, [0.0, 0.0, 0.0])}
+    raise IblkitError(f"{key}.type: unknown material {t!r}")  # pragma: no cover - schema catches it
+
+
+def _frame_matrix(center, normal, size, up=None):
+    """4×4 taking Mitsuba's rectangle ([-1,1]² in xy, normal +z) to a centre/normal/size."""
+    n = np.asarray(normal, float)
+    n /= np.linalg.norm(n)
+    ref = np.asarray(up, float) if up is not None else (np.array([0, 0, -1.0]) if abs(n[1]) > 0.9
+                                                        else np.array([0, 1.0, 0]))
+    # x along ref × n; y = n × x (right-handed, z = n); for a +Y ground: x = +X, y = −Z
+    x = np.cross(ref, n)
+    x /= np.linalg.norm(x)
+    y = np.cross(n, x)
+    M = np.eye(4)
+    M[:3, 0] = x * size[0] / 2
+    M[:3, 1] = y * size[1] / 2
+    M[:3, 2] = n
+    M[:3, 3] = center
+    return M
+
+
+def _mesh_from_arrays(mi, name, g, props_extra):
+    V, F = g["vertices"], g["faces"]
+    props = mi.Properties()
+    for k, v in props_extra.items():
+        props[k] = v
+    mesh = mi.Mesh(name, len(V), len(F), props=props, has_vertex_normals="normals" in g,
+                   has_vertex_texcoords="uv" in g)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = mi.Float(V.ravel())
+    params["faces"] = mi.UInt32(F.ravel())
+    if "normals" in g:
+        params["vertex_normals"] = mi.Float(g["normals"].ravel())
+    if "uv" in g:
+        # arrays use the OBJ convention (v = 0 at the image bottom), like the files Mitsuba loads
+        uv = g["uv"].copy()
+        uv[:, 1] = 1.0 - uv[:, 1]
+        params["vertex_texcoords"] = mi.Float(uv.ravel())
+    params.update()
+    bad = ~np.isfinite(V).all()
+    if bad:  # pragma: no cover - the schema checks
+        raise IblkitError(f"{name}: NaN vertices")
+    return mesh
+
+
+def _check_mesh_file(path: str, key: str):
+    """Catch what Mitsuba would crash on or silently accept: no faces, NaN vertices."""
+    p = Path(path)
+    if p.suffix.lower() == ".obj":
+        nv = nf = 0
+        with open(p, "rb") as fh:
+            for line in fh:
+                if line.startswith(b"v "):
+                    nv += 1
+                    vals = line.split()[1:4]
+                    try:
+                        if not all(math.isfinite(float(x)) for x in vals) or len(vals) < 3:
+                            raise ValueError
+                    except ValueError:
+                        raise IblkitError(f"{key}: vertex {nv} is not 3 finite numbers: "
+                                          f"{line.decode(errors='replace').strip()!r}", path=p) from None
+                elif line.startswith(b"f "):
+                    nf += 1
+        if nf == 0 or nv == 0:
+            raise IblkitError(f"{key}: mesh has no faces" if nv else f"{key}: mesh has no vertices", path=p)
+
+
+def _shape_dict(mi, o: dict, key: str) -> dict | object:
+    """One object of the schema → a Mitsuba shape dict (or a Mesh instance for arrays)."""
+    props = {}
+    kind = o["kind"]
+    M = np.asarray(o["transform"]) if o.get("transform") is not None else None
+    if kind == "mesh":
+        if isinstance(o["mesh"], dict):
+            g = dict(o["mesh"])
+            if M is not None:
+                V = np.c_[g["vertices"], np.ones(len(g["vertices"]))] @ M.T
+                g["vertices"] = V[:, :3].astype(np.float32)
+                if "normals" in g:
+                    N = g["normals"] @ np.linalg.inv(M[:3, :3])
+                    g["normals"] = (N / np.linalg.norm(N, axis=1, keepdims=True)).astype(np.float32)
+            return {"__arrays__": g}
+        _check_mesh_file(o["mesh"], f"{key}.mesh")
+        d = {"type": Path(o["mesh"]).suffix.lower()[1:], "filename": o["mesh"], "face_normals": False}
+        if M is not None:
+            d["to_world"] = mi.ScalarTransform4f(M.tolist())
+        return d
+    if kind == "sphere":
+        s = o["sphere"]
+        T = np.eye(4)
+        T[:3, :3] *= s["radius"]
+        T[:3, 3] = s["center"]
+        if M is not None:
+            T = M @ T
+        return {"type": "sphere", "to_world": mi.ScalarTransform4f(T.tolist())}
+    if kind == "rectangle":
+        r = o["rectangle"]
+        T = _frame_matrix(r["center"], r["normal"], r["size"], r.get("up"))
+        if M is not None:
+            T = M @ T
+        return {"type": "rectangle", "to_world": mi.ScalarTransform4f(T.tolist())}
+    if kind == "polygon":
+        P = np.asarray(o["polygon"], np.float64)
+        if M is not None:
+            P = (np.c_[P, np.ones(len(P))] @ M.T)[:, :3]
+        F = np.array([[0, i, i + 1] for i in range(1, len(P) - 1)], np.uint32)
+        n = np.cross(P[1] - P[0], P[2] - P[0])
+        if np.linalg.norm(n) < 1e-12:
+            raise IblkitError(f"{key}.polygon: the first three points are collinear")
+        return {"__arrays__": {"vertices": P.astype(np.float32), "faces": F}}
+    raise AssertionError(kind)  # pragma: no cover
+
+
+def build_mitsuba_scene(scene, aovs=()):
+    """Build the Mitsuba scene and the ``iblpath`` integrator for a validated scene.
+
+    Returns (mi_scene, integrator, object_names).
+    """
+    mi = mitsuba()
+    import drjit as dr  # noqa: F401
+    _integ.register()
+    spec = scene.spec
+    cam = spec["camera"]
+    d: dict = {"type": "scene"}
+    to_world = mi.ScalarTransform4f().look_at(origin=cam["position"], target=cam["look_at"], up=cam["up"])
+    film = {"type": "hdrfilm", "width": cam["width"], "height": cam["height"], "pixel_format": "rgb",
+            "component_format": "float32", "rfilter": {"type": cam["pixel_filter"]}}
+    if cam["projection"] == "perspective":
+        sensor = {"type": "perspective", "fov": cam["vfov_deg"], "fov_axis": "y", "to_world": to_world,
+                  "near_clip": 1e-3, "far_clip": 1e7}
+        if "principal_point" in cam:
+            sensor["principal_point_offset_x"] = cam["principal_point"][0]
+            sensor["principal_point_offset_y"] = cam["principal_point"][1]
+    else:
+        h = cam["ortho_height"] / 2
+        aspect = cam["width"] / cam["height"]
+        # Mitsuba's orthographic camera maps the film's x extent to [-1, 1] in camera space
+        sensor = {"type": "orthographic", "to_world": to_world @ mi.ScalarTransform4f().scale([h * aspect, h, 1]),
+                  "near_clip": 1e-4, "far_clip": 1e7}
+    if cam.get("crop") is not None:
+        r0, c0, ch, cw = cam["crop"]
+        film["crop_offset_x"], film["crop_offset_y"] = int(c0), int(r0)
+        film["crop_width"], film["crop_height"] = int(cw), int(ch)
+    sensor["film"] = film
+    sensor["sampler"] = {"type": "independent"}
+    d["sensor"] = sensor
+
+    has_emitters = False
+    env = spec.get("environment")
+    if env is not None:
+        R = _env.rotation_matrix(env["rotation"])
+        T = np.eye(4)
+        T[:3, :3] = R
+        if "constant" in env:
+            if max(env["constant"]) * env["strength"] > 0:
+                d["environment"] = {"type": "constant",
+                                    "radiance": _rgb(mi, np.asarray(env["constant"]) * env["strength"])}
+                has_emitters = True
+        else:
+            img = scene.environment_image()
+            bmp = _env.to_mitsuba_bitmap(img, env["mapping"], env.get("convention", "iblkit"),
+                                         env.get("resolution"), source=scene.describe("environment.file"))
+            if env["strength"] > 0 and bmp.max() > 0:
+                d["environment"] = {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(bmp)),
+                                    "scale": env["strength"], "to_world": mi.ScalarTransform4f(T.tolist())}
+                has_emitters = True
+
+    cfg = _integ.IntegratorConfig(max_depth=spec["render"]["max_depth"], rr_depth=spec["render"]["rr_depth"],
+                                  aovs=tuple(aovs))
+    cfg.suns = [_integ.DiskLight(tuple(s["direction"]), s["one_minus_cos"], tuple(s["radiance"]), s["illum"])
+                for s in spec["suns"] if max(s["radiance"]) > 0]
+
+    arrays = {}
+    hidden_ids, shadowless, absorbing = [], [], []
+    names = []
+    for i, o in enumerate(spec["objects"]):
+        key = f"objects[{i}]" if o["name"] != "ground_plane" else "ground_plane"
+        sid = f"obj{i}"
+        sd = _shape_dict(mi, o, key)
+        m = o["material"]
+        bsdf = bsdf_dict(mi, m, f"{key}.material")
+        extra = {}
+        if m["type"] == "emissive":
+            rad = (_bitmap_texture(mi, m, f"{key}.material.texture", default_encoding=None)
+                   if "texture" in m else _rgb(mi, np.asarray(m["radiance"])))
+            if "texture" in m and m["strength"] != 1.0:
+                # scale the texture itself (Mitsuba's area emitter has no scale of its own here)
+                img = load_texture(m, f"{key}.material.texture") * m["strength"]
+                rad = {**rad, "bitmap": mi.Bitmap(img)}
+            elif "texture" not in m:
+                rad = _rgb(mi, np.asarray(m["radiance"]) * m["strength"])
+            extra["emitter"] = {"type": "area", "radiance": rad}
+            if not m["sample_as_light"]:
+                extra["emitter"]["sampling_weight"] = 0.0
+            has_emitters = True
+        if "__arrays__" in sd:
+            arrays[sid] = (sd["__arrays__"], bsdf, extra)
+        else:
+            sd["bsdf"] = bsdf
+            if o.get("flip_normals"):
+                sd["flip_normals"] = True
+            sd.update(extra)
+            d[sid] = sd
+        names.append(o["name"])
+        if not o["visible_to_camera"]:
+            hidden_ids.append(sid)
+        if not o["casts_shadows"]:
+            shadowless.append(sid)
+        if m["type"] == "stone":
+            absorbing.append((sid, m["absorption"]))
+    for j, a in enumerate(spec["area_lights"]):
+        sid = f"light{j}"
+        rad = _rgb(mi, a["radiance"])
+        em = {"type": "area", "radiance": rad}
+        black = {"type": "diffuse", "reflectance": _rgb(mi, [0, 0, 0])}
+        if a["shape"] in ("rectangle", "disk"):
+            r = a["rectangle"]
+            T = _frame_matrix(r["center"], r["normal"], r["size"], r.get("up"))
+            if a["shape"] == "disk":
+                T[:3, 0] *= a["radius"] * 2 / r["size"][0]
+                T[:3, 1] *= a["radius"] * 2 / r["size"][1]
+            if a["transform"] is not None:
+                T = np.asarray(a["transform"]) @ T
+            d[sid] = {"type": a["shape"], "to_world": mi.ScalarTransform4f(T.tolist()), "emitter": em,
+                      "bsdf": black}
+        elif a["shape"] == "sphere":
+            T = np.eye(4)
+            T[:3, :3] *= a["radius"]
+            T[:3, 3] = a["center"]
+            if a["transform"] is not None:
+                T = np.asarray(a["transform"]) @ T
+            d[sid] = {"type": "sphere", "to_world": mi.ScalarTransform4f(T.tolist()), "emitter": em, "bsdf": black}
+        else:
+            o = {"kind": "mesh" if a["shape"] == "mesh" else "polygon", "mesh": a.get("mesh"),
+                 "polygon": a.get("polygon"), "transform": a["transform"]}
+            sd = _shape_dict(mi, o, f"area_lights[{j}]")
+            if "__arrays__" in sd:
+                arrays[sid] = (sd["__arrays__"], black, {"emitter": em})
+            else:
+                d[sid] = {**sd, "emitter": em, "bsdf": black}
+        has_emitters = True
+        if a["illum"]:
+            hidden_ids.append(sid)
+    for sid, (g, bsdf, extra) in arrays.items():
+        p = {"bsdf": mi.load_dict(bsdf)}
+        if "emitter" in extra:
+            p["emitter"] = mi.load_dict(extra["emitter"])
+        d[sid] = _mesh_from_arrays(mi, sid, g, p)
+
+    try:
+        mscene = mi.load_dict(d)
+    except RuntimeError as e:
+        raise IblkitError(f"Mitsuba could not build the scene: {_short(e)}", path=scene.source) from None
+    shapes = {s.id(): s for s in mscene.shapes()}
+    cfg.has_emitters = has_emitters and len(mscene.emitters()) > 0
+    cfg.camera_hidden = [shapes[s] for s in hidden_ids if s in shapes]
+    cfg.shadowless = [shapes[s] for s in shadowless if s in shapes]
+    cfg.absorbing = [(shapes[s], a) for s, a in absorbing if s in shapes]
+    cfg.mask_shapes = [(names[i], shapes.get(f"obj{i}")) for i in range(len(names))]
+    key = _integ.new_config(cfg)
+    integrator = mi.load_dict({"type": _integ.NAME, "config": key})
+    return mscene, integrator, names
+
+
+def _short(e: Exception) -> str:
+    s = str(e).strip().splitlines()
+    return s[-1] if s else repr(e)

@@ -1,0 +1,354 @@
+"""``iblpath``: unidirectional path tracing with NEE + MIS for IBL and distant disk lights.
+
+The integrator is a :class:`mitsuba.SamplingIntegrator` written in Dr.Jit
+(``@dr.syntax`` loops), so Mitsuba compiles the whole path loop into one
+kernel, like its built-in ``path``. At every non-delta vertex it takes
+
+* one sample of Mitsuba's emitters (the importance-sampled ``envmap`` and any
+  area lights) with the power heuristic against the BSDF (Veach 1997, ch. 9),
+* one sample of the *distant disk lights* ("suns"): a light is picked with
+  probability ∝ its irradiance luminance, then a direction uniformly inside its
+  cone of half-angle α, pdf = p_k / Ω_k with Ω_k = 2π(1 − cos α). The shadow ray
+  therefore sees the true angular size (correct penumbrae), and MIS against
+  the BSDF keeps glossy highlights clean,
+* one BSDF sample, which continues the path; when it leaves the scene it picks
+  up the environment and any sun cone it falls in (MIS-weighted, weight 1
+  after a delta lobe), so mirrors and glass show the disk at its place with
+  radiance × reflectivity (chapter §6.2.1).
+
+Lights flagged ``illum`` (RADIANCE's term, chapter §6.2.3) light the scene but
+are skipped by camera rays, which see the environment behind them.
+
+The environment and the suns are separate integrands (the environment is the
+probe *without* the sun when an explicit sun is given), so each gets its own
+two-strategy MIS and nothing is counted twice.
+
+Depth follows Mitsuba: ``max_depth`` = number of path vertices after the
+camera, 2 = direct lighting only, −1 = unbounded; Cycles' ``max_bounces`` B
+equals ``max_depth`` B + 2.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from iblkit._mitsuba import mitsuba
+
+NAME = "iblpath"
+
+
+@dataclass
+class DiskLight:
+    """A distant light of uniform radiance over a cone (the sun, or an extracted light).
+
+    direction : unit vector toward the light (world frame).
+    one_minus_cos : 1 − cos(half-angle), kept in float64 (≈1e-5 for the sun: cos α itself
+        would lose 0.6 % of the solid angle in float32).
+    radiance : RGB radiance inside the cone.
+    illum : light the scene but stay invisible to camera rays.
+    """
+
+    direction: tuple
+    one_minus_cos: float
+    radiance: tuple
+    illum: bool = False
+
+    @property
+    def solid_angle(self) -> float:
+        return 2.0 * math.pi * self.one_minus_cos
+
+    @property
+    def irradiance(self) -> np.ndarray:
+        return np.asarray(self.radiance, float) * self.solid_angle
+
+
+@dataclass
+class IntegratorConfig:
+    max_depth: int = 10
+    rr_depth: int = 5
+    suns: list = field(default_factory=list)
+    has_emitters: bool = True           # Mitsuba emitters (envmap / area lights) exist
+    camera_hidden: list = field(default_factory=list)   # shapes camera rays pass through
+    shadowless: list = field(default_factory=list)      # shapes shadow rays pass through
+    absorbing: list = field(default_factory=list)       # (shape, sigma_a RGB) interiors
+    mask_shapes: list = field(default_factory=list)     # (name, shape) for the mask AOV
+    aovs: tuple = ()
+
+
+_CONFIGS: dict[int, IntegratorConfig] = {}
+_registered = False
+
+
+def register() -> None:
+    """Register ``iblpath`` with Mitsuba (idempotent)."""
+    global _registered
+    if _registered:
+        return
+    mi = mitsuba()
+    cls = _make_class(mi)
+    mi.register_integrator(NAME, lambda props: cls(props))
+    _registered = True
+
+
+def new_config(cfg: IntegratorConfig) -> int:
+    """Store *cfg* and return the key the integrator's ``config`` property names."""
+    key = len(_CONFIGS) + 1
+    _CONFIGS[key] = cfg
+    return key
+
+
+def mis_weight(pdf_a, pdf_b):
+    """Power heuristic (β = 2) for strategy a against b (Veach 1997, eq. 9.13)."""
+    a2 = pdf_a * pdf_a
+    w = a2 / (a2 + pdf_b * pdf_b)
+    return dr.detach(dr.select(dr.isfinite(w), w, 0.0))
+
+
+mi = None   # the mitsuba module, set by _make_class (@dr.syntax functions see module globals)
+dr = None
+
+
+def _make_class(mi_module):
+    global mi, dr
+    import drjit
+    mi, dr = mi_module, drjit
+
+    class IblPathIntegrator(mi.SamplingIntegrator):
+        def __init__(self, props):
+            super().__init__(props)
+            key = props.get("config", 0)
+            self.cfg = _CONFIGS.get(key, IntegratorConfig(max_depth=props.get("max_depth", 10)))
+            self.max_depth = int(self.cfg.max_depth) if self.cfg.max_depth >= 0 else 2 ** 31 - 1
+            self.rr_depth = int(self.cfg.rr_depth)
+            self._aov_names = _aov_channel_names(self.cfg)
+            suns = self.cfg.suns
+            w = np.array([max(_luminance(s.irradiance), 1e-30) for s in suns]) if suns else np.zeros(0)
+            self.sun_select = (w / w.sum()).tolist() if suns else []
+
+        def aov_names(self):
+            return self._aov_names
+
+        def to_string(self):
+            return f"IblPathIntegrator[max_depth={self.max_depth}, suns={len(self.cfg.suns)}]"
+
+        # -- the suns ------------------------------------------------------------
+        def _sun_eval(self, d, camera_ray):
+            """Radiance of all sun cones containing direction d, and their summed pdf."""
+            Ls = mi.Spectrum(0.0)
+            pdf = mi.Float(0.0)
+            for k, s in enumerate(self.cfg.suns):
+                c = mi.Vector3f(*s.direction)
+                diff = d - c
+                # 1 − cos = |d − c|²/2 for unit vectors: robust where cos α ≈ 1 − 1e-5
+                inside = dr.squared_norm(diff) <= mi.Float(2.0 * s.one_minus_cos)
+                seen = inside if not s.illum else inside & ~camera_ray
+                Ls += dr.select(seen, mi.Spectrum(*s.radiance), 0.0)
+                pdf += dr.select(inside, self.sun_select[k] / s.solid_angle, 0.0)
+            return Ls, pdf
+
+        def _sun_sample(self, u1, u2):
+            """Pick a sun ∝ irradiance, then a direction uniformly inside its cone."""
+            suns = self.cfg.suns
+            cdf = np.cumsum(self.sun_select)
+            one_minus_cos = mi.Float(suns[-1].one_minus_cos)
+            axis = mi.Vector3f(*suns[-1].direction)
+            for k in range(len(suns) - 2, -1, -1):
+                pick = u1 < float(cdf[k])
+                one_minus_cos = dr.select(pick, suns[k].one_minus_cos, one_minus_cos)
+                axis = dr.select(pick, mi.Vector3f(*suns[k].direction), axis)
+            s = u2.x * one_minus_cos                       # 1 − cos θ, uniform in the cone
+            sin_t = dr.safe_sqrt(s * (2.0 - s))
+            sp, cp = dr.sincos(dr.two_pi * u2.y)
+            local = mi.Vector3f(sin_t * cp, sin_t * sp, 1.0 - s)
+            return dr.normalize(mi.Frame3f(axis).to_world(local))
+
+        @dr.syntax
+        def _unoccluded(self, scene, ray, active):
+            """Shadow test; shapes with casts_shadows = false are stepped through."""
+            if dr.hint(len(self.cfg.shadowless) == 0, mode="scalar"):
+                return active & ~scene.ray_test(ray, active)
+            free = mi.Bool(active)
+            act = mi.Bool(active)
+            r = mi.Ray3f(ray)
+            steps = mi.UInt32(0)
+            while act:
+                its = scene.ray_intersect(r, ray_flags=mi.RayFlags.Minimal, coherent=False, active=act)
+                hit = act & its.is_valid()
+                skip = hit & self._in(its.shape, self.cfg.shadowless)
+                free &= ~(hit & ~skip)
+                steps += 1
+                act = skip & (steps < 32)
+                if act:
+                    r2 = its.spawn_ray(r.d)
+                    r2.maxt = r.maxt - its.t
+                    r = mi.Ray3f(r2)
+            return free
+
+        def _in(self, shape, shapes):
+            hit = mi.Bool(False)
+            for sh in shapes:
+                hit |= shape == mi.ShapePtr(sh)
+            return hit
+
+        def _is_hidden(self, shape):
+            hit = mi.Bool(False)
+            for sh in self.cfg.camera_hidden:
+                hit |= shape == mi.ShapePtr(sh)
+            return hit
+
+        @dr.syntax
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            cfg = self.cfg
+            bsdf_ctx = mi.BSDFContext()
+            ray = mi.Ray3f(ray)
+            active = mi.Bool(active)
+            L = mi.Spectrum(0.0)
+            beta = mi.Spectrum(1.0)
+            eta = mi.Float(1.0)
+            depth = mi.UInt32(0)
+            prev_si = dr.zeros(mi.SurfaceInteraction3f)
+            prev_pdf = mi.Float(1.0)
+            prev_delta = mi.Bool(True)
+            n_aov = len(self._aov_names)
+            aov = [mi.Float(0.0) for _ in range(n_aov)]
+
+            si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=active)
+            if dr.hint(len(cfg.camera_hidden) > 0, mode="scalar"):
+                # camera rays pass through hidden shapes (illum area lights, visible_to_camera=false)
+                skips = mi.UInt32(0)
+                while si.is_valid() & self._is_hidden(si.shape) & (skips < 16):
+                    ray = si.spawn_ray(ray.d)
+                    si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True,
+                                             active=active)
+                    skips += 1
+
+            if dr.hint(n_aov > 0, mode="scalar"):
+                aov = self._first_hit_aovs(scene, si, ray, active)
+
+            while dr.hint(active, max_iterations=self.max_depth, label="iblpath"):
+                bsdf = si.bsdf(ray)
+                camera_ray = depth == 0
+
+                # ---- emission found by the previous BSDF sample (or the camera ray)
+                if dr.hint(cfg.has_emitters, mode="scalar"):
+                    ds = mi.DirectionSample3f(scene, si=si, ref=prev_si)
+                    em_pdf = scene.pdf_emitter_direction(prev_si, ds, ~prev_delta)
+                    w_em = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, em_pdf))
+                    L += beta * w_em * ds.emitter.eval(si, active)
+                if dr.hint(len(cfg.suns) > 0, mode="scalar"):
+                    escaped = active & ~si.is_valid()
+                    Ls, sun_pdf = self._sun_eval(ray.d, camera_ray)
+                    w_sun = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, sun_pdf))
+                    L += dr.select(escaped, beta * w_sun * Ls, 0.0)
+
+                active_next = active & si.is_valid() & (depth + 1 < self.max_depth)
+                active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+
+                # ---- NEE: Mitsuba emitters (envmap, area lights)
+                if dr.hint(cfg.has_emitters, mode="scalar"):
+                    test_vis = len(cfg.shadowless) == 0
+                    ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(), test_vis, active_em)
+                    act = active_em & (ds.pdf != 0.0)
+                    if dr.hint(not test_vis, mode="scalar"):
+                        act &= self._unoccluded(scene, si.spawn_ray_to(ds.p), act)
+                    wo = si.to_local(ds.d)
+                    bv, bp = bsdf.eval_pdf(bsdf_ctx, si, wo, act)
+                    w = dr.select(ds.delta, 1.0, mis_weight(ds.pdf, bp))
+                    L += dr.select(act, beta * w * bv * em_w, 0.0)
+
+                # ---- NEE: distant disk lights
+                if dr.hint(len(cfg.suns) > 0, mode="scalar"):
+                    u1 = sampler.next_1d()
+                    u2 = sampler.next_2d()
+                    d = self._sun_sample(u1, u2)
+                    Ls, sun_pdf = self._sun_eval(d, mi.Bool(False))
+                    wo = si.to_local(d)
+                    act = active_em & (sun_pdf > 0.0)
+                    bv, bp = bsdf.eval_pdf(bsdf_ctx, si, wo, act)
+                    act &= dr.any(bv != 0.0)
+                    vis = act & self._unoccluded(scene, si.spawn_ray(d), act)
+                    w = mis_weight(sun_pdf, bp)
+                    L += dr.select(vis, beta * w * bv * Ls / sun_pdf, 0.0)
+
+                # ---- BSDF sample: continue the path
+                bs, bw = bsdf.sample(bsdf_ctx, si, sampler.next_1d(), sampler.next_2d(), active_next)
+                ray_next = si.spawn_ray(si.to_world(bs.wo))
+                if dr.hint(len(cfg.absorbing) > 0, mode="scalar"):
+                    beta *= self._absorption(si, ray)
+                beta *= bw
+                eta *= bs.eta
+                prev_si = dr.detach(si, True)
+                prev_pdf = bs.pdf
+                prev_delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+
+                beta_max = dr.max(beta)
+                active_next &= beta_max != 0.0
+                rr_prob = dr.minimum(beta_max * eta * eta, 0.95)
+                rr_active = depth >= self.rr_depth
+                beta[rr_active] *= dr.rcp(rr_prob)
+                active_next &= ~rr_active | (sampler.next_1d() < rr_prob)
+
+                ray = ray_next
+                si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=False,
+                                         active=active_next)
+                depth[active] += 1
+                active = active_next
+
+            return L, mi.Bool(True), aov
+
+        def _absorption(self, si, ray):
+            """Beer–Lambert attenuation of a segment that ran inside an absorbing interior."""
+            att = mi.Spectrum(1.0)
+            inside = si.is_valid() & (dr.dot(ray.d, si.n) > 0.0)   # hit from the inside
+            for sh, sigma in self.cfg.absorbing:
+                hit = inside & (si.shape == mi.ShapePtr(sh))
+                att = dr.select(hit, dr.exp(-mi.Spectrum(*sigma) * si.t), att)
+            return att
+
+        def _first_hit_aovs(self, scene, si, ray, active):
+            out = []
+            valid = active & si.is_valid()
+            names = self.cfg.aovs
+            if "albedo" in names:
+                bsdf = si.bsdf(ray)
+                alb = bsdf.eval_diffuse_reflectance(si, valid)
+                ctx = mi.BSDFContext()
+                # delta lobes have no diffuse reflectance: report their specular weight
+                wo_mirror = mi.Vector3f(-si.wi.x, -si.wi.y, si.wi.z)
+                delta = mi.has_flag(bsdf.flags(), mi.BSDFFlags.Delta) & \
+                    ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+                bs, bw = bsdf.sample(ctx, si, 0.0, mi.Point2f(0.5, 0.5), valid & delta)
+                alb = dr.select(delta, bw, alb)
+                alb = dr.select(valid, alb, 0.0)
+                out += [alb.x, alb.y, alb.z]
+            if "normal" in names:
+                n = dr.select(valid, si.sh_frame.n, 0.0)
+                out += [n.x, n.y, n.z]
+            if "depth" in names:
+                out += [dr.select(valid, si.t, 0.0)]
+            if "mask" in names:
+                for _, sh in self.cfg.mask_shapes:
+                    out += [dr.select(valid & (si.shape == mi.ShapePtr(sh)), 1.0, 0.0)]
+            return out
+
+    return IblPathIntegrator
+
+
+def _aov_channel_names(cfg: IntegratorConfig) -> list[str]:
+    names = []
+    if "albedo" in cfg.aovs:
+        names += ["albedo.R", "albedo.G", "albedo.B"]
+    if "normal" in cfg.aovs:
+        names += ["normal.X", "normal.Y", "normal.Z"]
+    if "depth" in cfg.aovs:
+        names += ["depth.T"]
+    if "mask" in cfg.aovs:
+        names += [f"mask.{i}" for i in range(len(cfg.mask_shapes))]
+    return names
+
+
+def _luminance(rgb) -> float:
+    r, g, b = (float(x) for x in rgb)
+    return 0.2126 * r + 0.7152 * g + 0.0722 * b

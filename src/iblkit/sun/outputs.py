@@ -1,0 +1,152 @@
+"""What ``iblkit sun`` writes and how the other stages read it back.
+
+``sun.json``: exact keys ``direction`` (unit vector, probe frame unless
+rotated), ``diameter_deg``, ``radiance`` (RGB, the disk's full radiance in
+the probe's units), ``alpha`` (RGB multiplier of the unit sun),
+``unit_radiance``, ``rms_error`` (verification, RMS relative to the mean per
+pixel), ``method``; plus ``solar`` when a solar position was computed.
+``sun.rad``: the chapter's Table 6.7 with the solved radiance.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from iblkit.errors import IblkitError
+from iblkit.sun.recover import SUN_JSON_KEYS, SunResult
+
+
+def rotation_matrix(spec) -> np.ndarray:
+    """A probe → world rotation from a yaw in degrees about +Y, 9 numbers (row-major) or a 3×3 array.
+
+    A text spec is either one number (``"30"``: yaw, right-handed about +Y)
+    or nine comma-separated numbers. The matrix must be a proper rotation.
+    """
+    if isinstance(spec, str):
+        try:
+            vals = [float(x) for x in spec.replace(" ", "").split(",") if x]
+        except ValueError:
+            raise IblkitError(f"cannot parse rotation {spec!r}", path="--rotate",
+                              hint="give a yaw in degrees about +Y, or 9 comma-separated matrix entries") from None
+    else:
+        vals = list(np.asarray(spec, dtype=np.float64).ravel())
+    if len(vals) == 1:
+        t = math.radians(vals[0])
+        r = np.array([[math.cos(t), 0.0, math.sin(t)], [0.0, 1.0, 0.0], [-math.sin(t), 0.0, math.cos(t)]])
+    elif len(vals) == 9:
+        r = np.array(vals, dtype=np.float64).reshape(3, 3)
+    else:
+        raise IblkitError(f"rotation needs 1 (yaw) or 9 numbers, got {len(vals)}", path="--rotate",
+                          hint="e.g. --rotate 30 or --rotate 1,0,0,0,1,0,0,0,1")
+    if not np.allclose(r @ r.T, np.eye(3), atol=1e-5) or np.linalg.det(r) < 0:
+        raise IblkitError("rotation matrix is not a proper rotation (orthonormal, det +1)", path="--rotate")
+    return r
+
+
+def rotate_sun(result: SunResult, rotation) -> SunResult:
+    """The same sun with its direction (and cross-check directions) mapped by ``rotation`` (3×3)."""
+    r = rotation_matrix(rotation) if not isinstance(rotation, np.ndarray) or rotation.shape != (3, 3) \
+        else rotation
+    rot = (lambda v: None if v is None else r @ np.asarray(v, dtype=np.float64))
+    solar = None
+    if result.solar is not None:
+        solar = dict(result.solar)
+        if solar.get("direction") is not None:
+            solar["direction"] = [float(x) for x in rot(solar["direction"])]
+    prev = result.rotation if result.rotation is not None else np.eye(3)
+    return replace(result, direction=rot(result.direction), direction_centroid=rot(result.direction_centroid),
+                   direction_footprint=rot(result.direction_footprint),
+                   direction_shading=rot(result.direction_shading), solar=solar, rotation=r @ prev,
+                   method=result.method + "; direction rotated to the world frame")
+
+
+def sun_rad_text(result: SunResult) -> str:
+    """sun.rad in exactly the form of the chapter's Table 6.7, with the solved radiance."""
+    if not result.found or result.direction is None:
+        return "# sun.rad\n# no sun found: " + result.method + "\n"
+    r, d = result.radiance, result.direction
+    return ("# sun.rad\n"
+            f"void light suncolor 0 0 3 {r[0]:.6g} {r[1]:.6g} {r[2]:.6g}\n"
+            f"suncolor source sun 0 0 4 {d[0]:.6g} {d[1]:.6g} {d[2]:.6g} {result.diameter_deg:g}\n")
+
+
+def write_sun_outputs(result: SunResult, out_dir: str | os.PathLike, *, rotation=None,
+                      figure: bool = True) -> dict:
+    """Write sun.json, sun.rad, sun_report.json, probe_complete.exr, probe_nosun.exr and verification.png.
+
+    Every file is written atomically. The images stay in the probe's and the
+    gray sphere's frames; ``rotation`` (see :func:`rotation_matrix`) maps the
+    directions of sun.json / sun.rad to a world frame. Returns {name: path}.
+    """
+    from iblkit.io import atomic_output, write_image
+
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise IblkitError(f"cannot create the output folder: {e.strerror}", path=out) from None
+    res = rotate_sun(result, rotation) if rotation is not None else result
+    paths = {}
+
+    def dump(name, doc):
+        p = out / name
+        with atomic_output(p) as tmp:
+            Path(tmp).write_text(json.dumps(doc, indent=2) + "\n")
+        paths[name] = str(p)
+
+    dump("sun.json", res.sun_json())
+    dump("sun_report.json", res.report())
+    p = out / "sun.rad"
+    with atomic_output(p) as tmp:
+        Path(tmp).write_text(sun_rad_text(res))
+    paths["sun.rad"] = str(p)
+    meta = {"iblkit:mapping": "mirrorball", "iblkit:frame": "probe"}
+    if result.probe_complete is not None:
+        write_image(out / "probe_complete.exr", result.probe_complete, metadata=meta)
+        paths["probe_complete.exr"] = str(out / "probe_complete.exr")
+    if result.probe_nosun is not None:
+        write_image(out / "probe_nosun.exr", result.probe_nosun, metadata=meta)
+        paths["probe_nosun.exr"] = str(out / "probe_nosun.exr")
+    if figure and result.rendered is not None and result.d_complete is not None:
+        from iblkit.sun.figure import write_verification_figure
+        write_verification_figure(out / "verification.png", result.d_complete, result.rendered,
+                                  result.verify_mask, rms=result.rms_error, rms_block=result.rms_error_block)
+        paths["verification.png"] = str(out / "verification.png")
+    return paths
+
+
+def load_sun_json(path: str | os.PathLike) -> SunResult:
+    """Read a sun.json back as a :class:`SunResult` (no images). Raises IblkitError on a bad file."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "sun.json"
+    try:
+        doc = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise IblkitError("sun.json not found", path=p, hint="run `iblkit sun ... --out DIR` first") from None
+    except (OSError, json.JSONDecodeError) as e:
+        raise IblkitError(f"cannot read sun.json: {e}", path=p, hint="re-run `iblkit sun`") from None
+    missing = [k for k in SUN_JSON_KEYS if k not in doc]
+    if missing:
+        raise IblkitError(f"sun.json lacks {', '.join(missing)}", path=p, hint="re-run `iblkit sun`")
+    try:
+        radiance = np.asarray(doc["radiance"], dtype=np.float64).reshape(3)
+        alpha = np.asarray(doc["alpha"], dtype=np.float64).reshape(3)
+        direction = None
+        if doc["direction"] is not None:
+            direction = np.asarray(doc["direction"], dtype=np.float64).reshape(3)
+            direction = direction / np.linalg.norm(direction)
+        diameter = float(doc["diameter_deg"])
+        unit = float(doc["unit_radiance"])
+    except (TypeError, ValueError) as e:
+        raise IblkitError(f"sun.json has a malformed value: {e}", path=p, hint="re-run `iblkit sun`") from None
+    rms = doc.get("rms_error")
+    return SunResult(found=direction is not None and bool(np.any(radiance > 0)), direction=direction,
+                     diameter_deg=diameter, radiance=radiance, alpha=alpha, unit_radiance=unit,
+                     rms_error=None if rms is None else float(rms), method=str(doc["method"]),
+                     solar=doc.get("solar"))

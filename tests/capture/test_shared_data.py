@@ -1,0 +1,121 @@
+"""Accuracy bars of issue 2 on the shared data (skipped where ../shared/data is absent)."""
+import glob
+
+import numpy as np
+import pytest
+
+from iblkit.capture import assemble_hdr, assemble_shoot, hdr_summary, read_times_file
+from iblkit.io import load_image
+from iblkit.probe import mirrorball_uv, mirrorball_uv_to_pixel
+
+
+@pytest.fixture(scope="module")
+def sun_dev(shared_data):
+    return assemble_shoot(shared_data / "synthetic" / "sun-dev")
+
+
+def _noise_sigma(env_plate, shoot, times):
+    """Relative std of the ideal (inverse-variance) estimate from the shoot's sensor model in truth.json."""
+    s = shoot.truth["sensor"]
+    lens = shoot.calibration["lens_ratio"]
+    refl = shoot.calibration["mirror_reflectivity"]
+    x = env_plate * refl / lens  # DN/s at the sensor
+    t = np.asarray(times)
+    usable = x[..., None] * t < 0.95 * s["full_well_dn"]
+    tt = (t * usable).sum(-1)
+    t2 = (t * t * usable).sum(-1)
+    return np.sqrt(x / (s["k_e_electrons_per_dn"] * tt) + s["read_noise_dn"] ** 2 / np.maximum(t2, 1e-30)) / x
+
+
+def test_sun_dev_probe_matches_probe_float(sun_dev, shared_data):
+    ref = load_image(shared_data / "synthetic" / "sun-dev" / "probe_float.exr").pixels[..., :3]
+    env = sun_dev.probe_plate_units()  # DN/s × lens_ratio / mirror_reflectivity
+    m = ~sun_dev.probe_never_recorded & (ref.min(axis=2) > 0)
+    rel = env[m] / ref[m] - 1.0
+    # 1. the median relative error (bias) is far inside 1 %
+    assert np.all(np.abs(np.median(rel, axis=0)) < 0.01), np.median(rel, axis=0)
+    # 2. per pixel the error is what the sensor's shot and read noise allow and no more
+    #    (|N(0, 1)| has median 0.674; the Cycles render adds ~0.2 % of its own)
+    times = sorted(sun_dev.meta["exposures"][k] for k in sun_dev.meta["exposures"] if k.startswith("probe"))
+    sig = _noise_sigma(ref[m], sun_dev, times)
+    assert np.all(np.median(np.abs(rel) / sig, axis=0) < 0.75)
+    # 3. averaged over 4×4 blocks (noise ÷ 4) the median relative error is below 1 %
+    n = ref.shape[0] // 4
+    blk = lambda a: a[: n * 4, : n * 4].reshape(n, 4, n, 4, -1).mean(axis=(1, 3))
+    mb = blk(m[..., None].astype(np.float32))[..., 0] == 1
+    relb = blk(env)[mb] / blk(ref)[mb] - 1
+    assert np.all(np.median(np.abs(relb), axis=0) < 0.01), np.median(np.abs(relb), axis=0)
+
+
+def test_sun_dev_never_recorded_covers_the_sun(sun_dev):
+    d = np.asarray(sun_dev.truth["sun_direction"])
+    u, v = mirrorball_uv(d)
+    x, y = mirrorball_uv_to_pixel(u, v, sun_dev.probe.shape[0])
+    mask = sun_dev.probe_never_recorded
+    # the sun disk (0.53°) is ~0.5 px across at 512²: the pixels around its centre are never recorded …
+    r, c = int(np.floor(y)), int(np.floor(x))
+    assert mask[r: r + 2, c: c + 2].all()
+    # … and nothing far from it (only the sun is clipped in all three brackets, truth.json notes)
+    rows, cols = np.nonzero(mask)
+    assert np.hypot(rows - y, cols - x).max() < 3
+
+
+def test_sun_dev_gray_matches_gray_float(sun_dev, shared_data):
+    # gray_float.exr is the ideal *white* (albedo 1) sphere in plate units: gray DN/s × lens / gray_reflectance
+    ref = load_image(shared_data / "synthetic" / "sun-dev" / "gray_float.exr").pixels[..., :3]
+    white = sun_dev.gray_white_plate_units()
+    assert not sun_dev.gray_never_recorded.any()
+    m = ref.min(axis=2) > 0.05 * ref.max()
+    rel = white[m] / ref[m] - 1.0
+    assert np.all(np.abs(np.median(rel, axis=0)) < 0.01)
+    assert np.all(np.median(np.abs(rel), axis=0) < 0.01)
+
+
+def test_shoot_fields(sun_dev):
+    s = sun_dev
+    assert s.probe.dtype == np.float32 and s.probe.shape == (512, 512, 3)
+    assert s.probe_never_recorded.dtype == bool and s.probe_never_recorded.shape == (512, 512)
+    assert s.gray.shape == (512, 512, 3)
+    assert np.allclose(s.calibration["lens_ratio"], [1.42, 1.40, 1.38])
+    assert s.sun_diameter_deg == pytest.approx(0.53)
+    assert s.plate_path.name == "plate.exr" and s.plate_path.exists()
+    assert s.scene_path.name == "scene.json" and s.truth is not None
+
+
+@pytest.fixture(scope="module")
+def memorial(shared_data):
+    d = shared_data / "real" / "memorial-stack"
+    files = sorted(glob.glob(str(d / "memorial*.png")))
+    return assemble_hdr(files, read_times_file(d / "shutter_times.txt"), response="debevec")
+
+
+def test_memorial_debevec_response_is_plausible(memorial):
+    R = memorial.response
+    assert R.method == "debevec1997" and R.is_monotonic()
+    g = R.log_exposure()
+    # a film/camera curve: steeper in ln-exposure at the toe than in the middle, spanning many stops,
+    # and the three channels agree within a couple of stops in the middle of the range
+    assert np.all(g[:, -1] - g[:, 0] > np.log(2 ** 8))
+    assert np.all(np.abs(g[:, 64] - g[:, 64].mean()) < np.log(4))
+    assert np.all(np.abs(g[:, 192] - g[:, 192].mean()) < np.log(4))
+
+
+def test_memorial_radiance_spans_1e5(memorial):
+    s = hdr_summary(memorial)
+    assert s["dynamic_range"] > 1e5
+    lum = memorial.radiance @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    assert np.isfinite(lum).all() and lum.min() > 0
+    assert lum.max() / lum.min() > 1e5
+    assert memorial.radiance.shape == (768, 512, 3)
+
+
+def test_memorial_debevec_and_robertson_agree(memorial, shared_data):
+    # two independent estimators of the same radiance map: log radiance must agree up to one scale
+    d = shared_data / "real" / "memorial-stack"
+    files = sorted(glob.glob(str(d / "memorial*.png")))
+    rob = assemble_hdr(files, read_times_file(d / "shutter_times.txt"), response="robertson")
+    from scipy.stats import spearmanr
+    a = memorial.radiance[..., 1].ravel()[::5]
+    b = rob.radiance[..., 1].ravel()[::5]
+    assert rob.response.is_monotonic()
+    assert spearmanr(a, b).correlation > 0.98

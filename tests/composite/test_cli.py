@@ -1,0 +1,150 @@
+"""``iblkit composite scene.toml --out DIR``: outputs, and the bad-input list of issue 5 (check 4)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from _fixtures import truth_lighting
+
+F = 8  # 80×45: plumbing and error paths, not accuracy (test_sun_dev.py does that)
+
+
+@pytest.fixture(scope="module")
+def inputs(shared_data, tmp_path_factory):
+    shoot = shared_data / "synthetic" / "sun-dev"
+    if not shoot.is_dir():
+        pytest.skip("sun-dev shoot not found")
+    from iblkit.composite.metrics import box_downsample
+    from iblkit.io import read_image, write_image
+    d = tmp_path_factory.mktemp("composite_inputs")
+    write_image(d / "plate.exr", box_downsample(read_image(shoot / "plate.exr"), F))
+    light = truth_lighting(shoot)
+    write_image(d / "probe_nosun.exr", light.probe)
+    scene = json.loads((shoot / "scene.json").read_text())
+    (d / "sun.json").write_text(json.dumps(light.sun))
+    return d, shoot, scene, light
+
+
+def toml_value(v):
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    return repr(float(v)) if isinstance(v, float) else str(v)
+
+
+def write_toml(path: Path, shoot: Path, scene: dict, *, camera=None, ground=None, objects=None, extra=""):
+    cam = dict(scene["camera"]) if camera is None else camera
+    cam = {**cam, "width": cam["width"] // F, "height": cam["height"] // F} if camera is None else cam
+    lines = ['plate = "plate.exr"', 'sun = "sun.json"', "", "[camera]"]
+    lines += [f"{k} = {toml_value(v)}" for k, v in cam.items()]
+    lines += ["", "[environment]", 'file = "probe_nosun.exr"', 'mapping = "mirrorball"', ""]
+    g = scene["ground_plane"] if ground is None else ground
+    lines += ["[ground_plane]"] + [f"{k} = {toml_value(v)}" for k, v in g.items()] + [""]
+    for o in (scene["objects"] if objects is None else objects):
+        lines += ["[[objects]]", f"name = {toml_value(o['name'])}",
+                  f"mesh = {toml_value(str(shoot / o['mesh']) if not Path(o['mesh']).is_absolute() else o['mesh'])}",
+                  "[objects.material]"] + [f"{k} = {toml_value(v)}" for k, v in o["material"].items()] + [""]
+    lines += ["[render]", "max_depth = 6", "", "[composite]", "spp = 8", extra]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run_cli(*argv) -> int:
+    from iblkit.cli import main
+    return main(list(argv))
+
+
+def test_scene_file_composite(inputs, tmp_path, capsys):
+    d, shoot, scene, _ = inputs
+    f = write_toml(d / "scene.toml", shoot, scene)
+    out = tmp_path / "out"
+    assert run_cli("composite", str(f), "--out", str(out), "--json") == 0
+    summary = json.loads(capsys.readouterr().out)
+    for name in ("composite.exr", "composite.png", "albedo.exr", "irradiance.exr", "object_mask.exr",
+                 "albedo_out_of_range.png", "composite_figure.png", "composite.json"):
+        assert (out / name).is_file(), name
+    assert summary["mode"] == "differential" and summary["spp"] == 8
+    from iblkit.io import load_image
+    a = load_image(out / "albedo.exr")
+    assert a.pixels.shape == (45, 80, 4) and a.pixels[..., 3].max() == 1.0   # alpha = coverage
+
+
+def test_full_mode_and_iterations(inputs, tmp_path):
+    d, shoot, scene, _ = inputs
+    f = write_toml(d / "scene_full.toml", shoot, scene)
+    from iblkit.composite import composite_scene_file
+    r = composite_scene_file(f, None, mode="full", albedo_iterations=1, spp=8)
+    assert r.mode == "full" and r.albedo_iterations == 1
+    # a single ground plane has no interreflection: the iteration does not move the albedo
+    r0 = composite_scene_file(f, None, mode="full", albedo_iterations=0, spp=8)
+    cov = r.coverage > 0
+    assert np.median(np.abs(r.albedo[cov] / r0.albedo[cov] - 1)) < 1e-3
+
+
+def expect_error(tmp_path, f, code, match, capsys):
+    out = tmp_path / "out_err"
+    rc = run_cli("composite", str(f), "--out", str(out), "--quiet")
+    err = capsys.readouterr().err
+    print(err)
+    assert rc == code, err
+    assert match in err
+    assert not out.exists() or not any(out.iterdir())   # no output file
+
+
+def test_plate_size_differs_from_camera(inputs, tmp_path, capsys):
+    d, shoot, scene, _ = inputs
+    cam = {**scene["camera"], "width": 100, "height": 45}
+    expect_error(tmp_path, write_toml(d / "bad_size.toml", shoot, scene, camera=cam), 2, "the plate is 80×45", capsys)
+
+
+def test_camera_sees_no_local_scene(inputs, tmp_path, capsys):
+    d, shoot, scene, _ = inputs
+    cam = {**scene["camera"], "width": 80, "height": 45, "look_at": [0.0, 3.0, 0.0], "vfov_deg": 20.0}
+    expect_error(tmp_path, write_toml(d / "sky.toml", shoot, scene, camera=cam), 2, "sees none of the local scene",
+                 capsys)
+
+
+def test_object_below_ground(inputs, tmp_path, capsys):
+    d, shoot, scene, _ = inputs
+    g = {"point": [0.0, 0.1, 0.0], "normal": [0.0, 1.0, 0.0]}   # the ground raised 10 cm into the objects
+    expect_error(tmp_path, write_toml(d / "below.toml", shoot, scene, ground=g), 2, "below the ground plane", capsys)
+
+
+def test_object_intersecting_camera(inputs, tmp_path, capsys):
+    d, shoot, scene, _ = inputs
+    cam = {**scene["camera"], "width": 80, "height": 45, "position": [-0.6, 0.25, 0.1]}  # inside the sphere
+    expect_error(tmp_path, write_toml(d / "inside.toml", shoot, scene, camera=cam), 2, "contains or touches the camera",
+                 capsys)
+
+
+def test_sunless_probe_exits_3(inputs, tmp_path, capsys):
+    d, shoot, scene, light = inputs
+    f = write_toml(d / "nosun.toml", shoot, scene)
+    f.write_text(f.read_text().replace('sun = "sun.json"\n', ""))
+    expect_error(tmp_path, f, 3, "albedo exceeds 1", capsys)
+
+
+def test_degenerate_points(inputs, tmp_path, capsys):
+    d, shoot, scene, _ = inputs
+    f = write_toml(d / "pts.toml", shoot, scene)
+    pts = d / "collinear.csv"
+    pts.write_text("x_px,y_px,X,Y,Z\n" + "\n".join(f"{10 + 5 * k},{20 + 3 * k},{0.1 * k},0,{-0.2 * k}"
+                                                    for k in range(7)))
+    rc = run_cli("composite", str(f), "--out", str(tmp_path / "o"), "--points", str(pts))
+    err = capsys.readouterr().err
+    assert rc == 2 and "collinear" in err
+
+
+def test_unknown_keys(inputs, tmp_path, capsys):
+    d, shoot, scene, _ = inputs
+    f = write_toml(d / "typo.toml", shoot, scene, extra="mdoe = 'full'")
+    expect_error(tmp_path, f, 2, "unknown key 'mdoe'", capsys)
+    g = write_toml(d / "typo2.toml", shoot, scene)
+    g.write_text("plates = 'x.exr'\n" + g.read_text())
+    expect_error(tmp_path, g, 2, "did you mean 'plate'", capsys)

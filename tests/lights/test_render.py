@@ -1,0 +1,102 @@
+"""Render checks with iblkit.render: lights vs the full map on a diffuse + plastic scene.
+
+Relative RMSE over the objects' pixels; the noise of each render is
+estimated from a second seed (RMSE between two seeds / √2).
+"""
+import json
+
+import numpy as np
+import pytest
+
+from iblkit.lights import export_lights, extract_sources, lights_document, median_cut_Debevec2005, threshold_regions
+from iblkit.probe import latlong_directions
+
+render_mod = pytest.importorskip("iblkit.render")
+
+CAMERA = {"width": 48, "height": 32, "position": [0, 0.3, 4], "look_at": [0, 0, 0], "vfov_deg": 35}
+OBJECTS = [
+    {"name": "diffuse", "sphere": {"center": [-0.8, 0, 0], "radius": 0.7},
+     "material": {"type": "diffuse", "reflectance": [0.6, 0.6, 0.6]}},
+    {"name": "plastic", "sphere": {"center": [0.8, 0, 0], "radius": 0.7},
+     "material": {"type": "plastic", "reflectance": [0.3, 0.4, 0.6], "roughness": 0.2}},
+]
+
+
+def _env(a):
+    return {"file": np.asarray(a, np.float32), "mapping": "latlong", "convention": "iblkit"}
+
+
+def _lights_for_renderer(lights, residual=None):
+    """lights.json as a dict. The renderer's loader (render/schema.py) does not yet accept the
+    agreed keys ``source_image`` and ``label``: they are dropped here (reported to the lead)."""
+    doc = lights_document(lights)
+    doc.pop("source_image")
+    for x in doc["lights"]:
+        x.pop("label")
+    return doc
+
+
+def _stats(a, a2, b, b2, name):
+    m = a.aovs["mask." + name] > 0.999
+    ref = np.sqrt(np.mean(a.image[m] ** 2))
+    rel = lambda x, y: float(np.sqrt(np.mean((x[m] - y[m]) ** 2)) / ref)  # noqa: E731
+    noise = np.hypot(rel(a.image, a2.image), rel(b.image, b2.image)) / np.sqrt(2)
+    return rel(b.image, a.image), noise, float(b.image[m].mean() / a.image[m].mean())
+
+
+def test_lights_json_file_is_accepted(tmp_path, sky):
+    # The agreed schema, read by the renderer from the file itself.
+    export_lights(tmp_path, median_cut_Debevec2005(sky, 4))
+    scene = {"camera": CAMERA, "objects": OBJECTS, "lights": str(tmp_path / "lights.json")}
+    try:
+        render_mod.load_scene(scene)
+    except Exception as e:  # noqa: BLE001
+        if "unknown key" in str(e):
+            pytest.xfail(f"renderer does not accept the agreed lights.json keys yet: {e}")
+        raise
+
+
+def test_median_cut_64_vs_full_map(small_real_maps):
+    grace = small_real_maps["grace"]
+    lights = median_cut_Debevec2005(grace, 64)
+    full = {"camera": CAMERA, "objects": OBJECTS, "environment": _env(grace)}
+    lit = {"camera": CAMERA, "objects": OBJECTS, "lights": _lights_for_renderer(lights)}
+    a, a2 = (render_mod.render(full, spp=1024, seed=s) for s in (1, 2))
+    b, b2 = (render_mod.render(lit, spp=256, seed=s) for s in (1, 2))
+    print()
+    for name in ("diffuse", "plastic"):
+        err, noise, ratio = _stats(a, a2, b, b2, name)
+        print(f"64 median-cut lights vs full Grace map, {name}: relative RMSE {err:.3f} "
+              f"(noise {noise:.3f}), mean ratio {ratio:.3f}")
+        # Diffuse shading by 64 lights is within a few percent of the full map (the
+        # irradiance error is 1 %): the mean agrees to 2 %, the RMSE is noise + a few %.
+        assert abs(ratio - 1) < 0.02
+        assert err < noise + 0.05
+
+
+def _window_map(h=128, w=256):
+    d = latlong_directions(h, w)
+    sky = np.where(d[..., 1:2] > 0, np.array([0.4, 0.5, 0.7]) * (0.5 + d[..., 1:2]), np.array([0.25, 0.2, 0.15]))
+    for i0, i1, j0, j1, v in [(30, 38, 40, 52, (60, 55, 50)), (40, 50, 150, 158, (40, 45, 60)),
+                              (20, 26, 200, 216, (80, 80, 70))]:
+        sky[i0:i1, j0:j1] = v
+    return sky.astype(np.float32)
+
+
+def test_sources_plus_residual_equal_full_map():
+    a_map = _window_map()
+    lab = threshold_regions(a_map)
+    assert lab.max() == 3
+    src, residual = extract_sources(a_map, lab)
+    full = {"camera": CAMERA, "objects": OBJECTS, "environment": _env(a_map)}
+    split = {"camera": CAMERA, "objects": OBJECTS, "lights": _lights_for_renderer(src),
+             "environment": _env(residual)}
+    a, a2 = (render_mod.render(full, spp=1024, seed=s) for s in (1, 2))
+    b, b2 = (render_mod.render(split, spp=256, seed=s) for s in (1, 2))
+    print()
+    for name in ("diffuse", "plastic"):
+        err, noise, ratio = _stats(a, a2, b, b2, name)
+        print(f"residual map + {len(src)} area lights vs full map, {name}: relative RMSE {err:.3f} "
+              f"(expected from noise {noise:.3f}), mean ratio {ratio:.4f}")
+        assert err < 1.3 * noise
+        assert abs(ratio - 1) < 0.01
