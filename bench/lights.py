@@ -122,7 +122,7 @@ def accuracy(peer_full: bool):
 
 
 def render_checks(spp: int):
-    from iblkit.lights import extract_sources, lights_document, median_cut_Debevec2005, threshold_regions
+    from iblkit.lights import extract_sources, median_cut_Debevec2005, threshold_regions
     from iblkit.render import render
     sys.path.insert(0, str(ROOT))
     from tests.lights.test_render import CAMERA, OBJECTS, _env, _lights_for_renderer, _window_map

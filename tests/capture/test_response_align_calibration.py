@@ -31,25 +31,38 @@ def stack8():
     return X, times, frames
 
 
-@pytest.mark.parametrize("method", ["debevec", "robertson"])
-def test_response_recovery_matches_a_known_camera(stack8, method):
+def test_debevec1997_recovers_a_known_camera(stack8):
     X, times, frames = stack8
     infos = frames_from_arrays(frames, times)
-    S = sample_stack(infos, 400)
-    R = debevec1997_response(S, times, 255) if method == "debevec" else robertson2003_response(S, times, 255)
+    R = debevec1997_response(sample_stack(infos, 400), times, 255)
     assert R.is_monotonic()
-    z = np.arange(30, 240)
+    z = np.arange(30, 200)
     g = R.log_exposure()[:, z]
     truth = np.log(_f_inverse(z))
     # responses are defined up to a scale: compare after removing the mean offset, per channel
     err = (g - g.mean(axis=1, keepdims=True)) - (truth - truth.mean())
-    assert np.abs(err).max() < 0.12, np.abs(err).max()  # ≈ 12 % in exposure over codes 30…240
+    assert np.abs(err).max() < 0.05, np.abs(err).max()  # 5 % in exposure over codes 30…200
     # and the merged radiance is proportional to the true one
     res = assemble_hdr(infos, response=R)
     ratio = res.radiance / X
     ok = (X * times[0] > 0.05).all(axis=2) & (X * times[-1] < 20).all(axis=2)
-    spread = np.std(np.log(ratio[ok]), axis=0)
-    assert np.all(spread < 0.05), spread
+    assert np.all(np.std(np.log(ratio[ok]), axis=0) < 0.03)
+
+
+def test_robertson2003_agrees_with_opencv(stack8):
+    # OpenCV's CalibrateRobertson is an independent implementation of the same iteration; on quantised data
+    # both converge to the same rippled curve (±0.5 in ln exposure here), which is the method, not a bug
+    cv2 = pytest.importorskip("cv2")
+    X, times, frames = stack8
+    S = np.stack(frames, axis=2).reshape(-1, len(times), 3).astype(float)  # every pixel, as OpenCV uses
+    R = robertson2003_response(S, times, 255, monotonic=False)
+    cal = cv2.createCalibrateRobertson()
+    ref = cal.process([f[..., ::-1].copy() for f in frames], np.array(times, np.float32))[:, 0, ::-1].T
+    z = np.arange(20, 236)
+    a = R.log_exposure()[:, z]
+    b = np.log(ref[:, z].astype(float))
+    d = (a - a.mean(axis=1, keepdims=True)) - (b - b.mean(axis=1, keepdims=True))
+    assert np.abs(d).max() < 0.02, np.abs(d).max()
 
 
 def test_response_file_round_trip_and_plot(tmp_path, stack8):
@@ -78,20 +91,28 @@ def test_linear_response_on_float_stack_is_refused_for_debevec():
 
 
 def test_ward2003_recovers_a_translation():
-    rng = np.random.default_rng(2)
-    from scipy.ndimage import gaussian_filter
-    base = gaussian_filter(rng.random((200, 260)), 3) * 255
+    base = _structured(384, 512)
     shifted = np.roll(np.roll(base, 7, axis=0), -11, axis=1)
     dy, dx = ward2003_offset(base, shifted * 0.5 + 20)  # other exposure: MTB does not care
     assert (dy, dx) == (-7, 11)
 
 
-def test_align_stack_and_merge(stack8):
-    X, times, frames = stack8
-    moved = [np.roll(f, 3, axis=1) if k == 0 else f for k, f in enumerate(frames)]
-    infos = frames_from_arrays(moved, times)
-    offs = ward2003_align_stack(infos)
-    assert offs[0] == (0, -3) and all(o == (0, 0) for o in offs[1:])
+def _structured(h, w):
+    """A photo-like image: smooth large blobs plus finer texture, 0 … 255."""
+    from scipy.ndimage import gaussian_filter
+    rng = np.random.default_rng(2)
+    a = gaussian_filter(rng.random((h, w)), 16) + 0.3 * gaussian_filter(rng.random((h, w)), 3)
+    a = (a - a.min()) / (a.max() - a.min())
+    return a * 255
+
+
+def test_align_stack():
+    X = np.exp(_structured(256, 320) / 255 * 6 - 3)[..., None] * np.ones(3)  # radiance, e^-3 … e^3
+    times = [1.0, 1 / 4, 1 / 16]
+    frames = [_camera(X * t) for t in times]
+    frames[0] = np.roll(frames[0], (2, -3), axis=(0, 1))  # the long exposure moved: down 2, left 3
+    offs = ward2003_align_stack(frames_from_arrays(frames, times))
+    assert offs == [(-2, 3), (0, 0), (0, 0)]
 
 
 def test_calibration_measurements_recover_known_factors():

@@ -148,3 +148,52 @@ def test_unknown_keys(inputs, tmp_path, capsys):
     g = write_toml(d / "typo2.toml", shoot, scene)
     g.write_text("plates = 'x.exr'\n" + g.read_text())
     expect_error(tmp_path, g, 2, "did you mean 'plate'", capsys)
+
+
+def test_probe_rotation_turns_the_sun_too(inputs):
+    """Rotating the probe + sun (environment.rotation_deg) and the whole scene by the same angle about +Y
+    gives the same composite: the sun is rotated with the probe, the renderer and we agree on the sense."""
+    from iblkit.composite import composite_scene, scene_from_dict
+    d, shoot, scene, light = inputs
+    a = 35.0
+    c, s_ = np.cos(np.radians(a)), np.sin(np.radians(a))
+    R = np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]])
+    cam = {**scene["camera"], "width": 80, "height": 45}
+    base = {"plate": "plate.exr", "sun": "sun.json", "camera": cam, "ground_plane": scene["ground_plane"],
+            "environment": {"file": "probe_nosun.exr", "mapping": "mirrorball"},
+            "objects": [{**o, "mesh": str(shoot / o["mesh"])} for o in scene["objects"][:1]],
+            "render": {"max_depth": 4}}
+    rot = {**base, "environment": {**base["environment"], "rotation_deg": a},
+           "camera": {**cam, "position": (R @ cam["position"]).tolist(), "look_at": (R @ cam["look_at"]).tolist()},
+           "objects": [{**o, "transform": {"rotate_deg": [0.0, a, 0.0]}} for o in base["objects"]]}
+    r0 = composite_scene(scene_from_dict(base, base=d), None, spp=64)
+    r1 = composite_scene(scene_from_dict(rot, base=d), None, spp=64)
+    m = r0.object_mask > 0.5
+    rel_obj = np.abs(r1.composite[m].mean(0) / r0.composite[m].mean(0) - 1)
+    rel_alb = np.abs(np.median(r1.albedo[r1.coverage > 0], 0) / np.median(r0.albedo[r0.coverage > 0], 0) - 1)
+    print(f"\nrotated scene + probe + sun by {a}°: object mean radiance changes by {100 * rel_obj.max():.2f} %, "
+          f"median albedo by {100 * rel_alb.max():.2f} %")
+    assert abs(r1.object_mask.sum() - r0.object_mask.sum()) < 0.02 * r0.object_mask.sum()
+    assert rel_obj.max() < 0.02 and rel_alb.max() < 0.01
+
+
+def test_radiance_billboard_shows_the_plate(inputs):
+    """A ``radiance`` surface (the chapter's billboard) reproduces the plate's pixels exactly from the
+    camera and is not darkened by the objects; ``distant`` surfaces are left out of the render."""
+    from iblkit.composite import composite_scene, scene_from_dict
+    d, shoot, scene, light = inputs
+    cam = {**scene["camera"], "width": 80, "height": 45}
+    wall = {"type": "polygon", "mode": "radiance", "name": "building",
+            "vertices": [[-6, 0, -9.5], [6, 0, -9.5], [6, 7, -9.5], [-6, 7, -9.5]]}
+    far = {"type": "polygon", "mode": "distant", "name": "far",
+           "vertices": [[-9, 0, -20], [9, 0, -20], [9, 9, -20], [-9, 9, -20]]}
+    sd = {"plate": "plate.exr", "sun": "sun.json", "camera": cam, "ground_plane": scene["ground_plane"],
+          "local_scene": [wall, far], "environment": {"file": "probe_nosun.exr", "mapping": "mirrorball"},
+          "objects": [{**o, "mesh": str(shoot / o["mesh"])} for o in scene["objects"]], "render": {"max_depth": 4}}
+    r = composite_scene(scene_from_dict(sd, base=d), None, spp=16, mode="full")
+    # billboard pixels: full coverage by the local scene but no albedo (radiance mode)
+    bill = (r.local_coverage >= 1) & (r.coverage == 0) & (r.object_mask == 0)
+    assert bill.sum() > 50
+    rel = np.abs(r.composite[bill] / r.plate[bill] - 1)
+    print(f"\nbillboard: {bill.sum()} pixels, max relative difference to the plate {rel.max():.1e}")
+    assert rel.max() < 1e-5

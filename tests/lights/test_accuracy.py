@@ -4,7 +4,6 @@ The maps are 256×128 here (bench/lights.py runs the full-size maps and
 colour-hdri at N = 256 too); colour-hdri's variance minimisation runs on the
 same inputs at N = 16 and 64 (its pure-Python cut search is slow).
 """
-import numpy as np
 import pytest
 
 from iblkit.lights import METHODS, accuracy_table, colour_hdri_variance_minimization, format_table

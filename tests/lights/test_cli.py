@@ -43,7 +43,7 @@ def test_sources_and_combined(tmp_path, probe, capsys):
 
 def test_regions_file(tmp_path, probe):
     r = tmp_path / "regions.json"
-    r.write_text(json.dumps({"regions": [{"polygon": [[40, 5], [50, 5], [50, 12], [40, 12]]}]}))
+    r.write_text(json.dumps({"regions": [{"polygon": [[39.5, 4.5], [49.5, 4.5], [49.5, 11.5], [39.5, 11.5]]}]}))
     out = tmp_path / "reg"
     assert main(["lights", str(probe), "--out", str(out), "--regions", str(r), "--quiet"]) == 0
     doc = json.loads((out / "lights.json").read_text())
@@ -85,3 +85,38 @@ def test_regions_outside(tmp_path, probe, capsys):
 
 def test_missing_probe(tmp_path, capsys):
     _fails(["lights", str(tmp_path / "nope.exr"), "--out", str(tmp_path / "o")], capsys, "not found")
+
+
+def test_mirror_ball_probe_and_regions_drawn_on_it(tmp_path, capsys):
+    # A sky with a bright disk towards +Z (the ball's centre), as a 128² mirror ball.
+    from iblkit.lights import map_power
+    from iblkit.probe import latlong_directions, mirrorball_uv, mirrorball_uv_to_pixel, resample
+    d = latlong_directions(128, 256)
+    sun = np.array([0.3, 0.5, 0.81])
+    sun /= np.linalg.norm(sun)
+    ll = 0.2 + 0.3 * np.maximum(d[..., 1:2], 0) + 500.0 * (d @ sun > np.cos(np.radians(3)))[..., None]
+    ll = np.repeat(ll, 3, axis=2).astype(np.float32)
+    ball = resample(ll, "latlong", "mirrorball", size=128)
+    p = tmp_path / "ball.exr"
+    write_image(p, ball)
+    out = tmp_path / "ball-out"
+    assert main(["lights", str(p), "--out", str(out), "--format", "mirrorball", "--count", "16", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["probe_mapping"] == "mirrorball" and s["lights"] == 16
+    # Power survives the ball → lat-long resampling (the ball hides little of this sky).
+    assert np.allclose(s["map_power"], map_power(ll), rtol=0.02)
+    # An outline clicked around the sun on the *ball* image becomes a source in the lat-long.
+    u, v = mirrorball_uv(sun)
+    x, y = mirrorball_uv_to_pixel(u, v, 128)
+    r = 6
+    reg = tmp_path / "regions.json"
+    reg.write_text(json.dumps({"regions": [[[x - r, y - r], [x + r, y - r], [x + r, y + r], [x - r, y + r]]]}))
+    out2 = tmp_path / "ball-src"
+    assert main(["lights", str(p), "--out", str(out2), "--format", "mirrorball", "--regions", str(reg), "--quiet"]) == 0
+    doc = json.loads((out2 / "lights.json").read_text())
+    assert len(doc["lights"]) == 1 and doc["lights"][0]["illum"]
+    assert np.dot(doc["lights"][0]["direction"], sun) > np.cos(np.radians(1.0))
+    # Nearly all of the sun's power is in the light (what the disk adds above the sky, in the lat-long).
+    from iblkit.probe import latlong_solid_angles
+    sun_power = 500.0 * np.sum((d @ sun > np.cos(np.radians(3))) * latlong_solid_angles(128, 256))
+    assert abs(doc["lights"][0]["irradiance"][0] / sun_power - 1) < 0.01

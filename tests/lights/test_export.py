@@ -2,7 +2,6 @@ import json
 import xml.etree.ElementTree as ET
 
 import numpy as np
-import pytest
 
 from iblkit.lights import (export_lights, extract_sources, median_cut_Debevec2005, mitsuba_text, radiance_text,
                            read_lights_json, threshold_regions)
@@ -85,6 +84,14 @@ def test_mitsuba_fragment_loads(sky):
     mi = mitsuba()
     scene = mi.load_string(text)
     assert len(scene.emitters()) == 4
+    # Sampled from a point, each emitter lies along the light's direction with its power as irradiance.
+    import drjit as dr
+    it = dr.zeros(mi.Interaction3f)
+    it.p = mi.Point3f(0, 0, 0)
+    for e, d, p in zip(scene.emitters(), lights.directions, lights.power):
+        ds, weight = e.sample_direction(it, mi.Point2f(0.5, 0.5))
+        assert np.allclose(np.array(ds.d).ravel(), d, atol=1e-6)
+        assert np.allclose(np.array(weight).ravel(), p, rtol=1e-5)
 
 
 def test_mitsuba_residual_envmap_orientation(tmp_path):

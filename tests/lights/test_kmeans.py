@@ -46,3 +46,10 @@ def test_deterministic():
 def test_errors(sky):
     with pytest.raises(IblkitError):
         kmeans_Cohen2001(sky, 64 * 128 + 1)
+
+
+def test_every_pixel_a_cluster():
+    a = sky_map(4, 8)
+    lights = kmeans_Cohen2001(a, 32)
+    assert len(lights) == 32 and np.all(lights.pixels == 1)
+    assert np.all(lights.solid_angles > 0)

@@ -3,7 +3,6 @@
 Relative RMSE over the objects' pixels; the noise of each render is
 estimated from a second seed (RMSE between two seeds / √2).
 """
-import json
 
 import numpy as np
 import pytest
@@ -26,7 +25,7 @@ def _env(a):
     return {"file": np.asarray(a, np.float32), "mapping": "latlong", "convention": "iblkit"}
 
 
-def _lights_for_renderer(lights, residual=None):
+def _lights_for_renderer(lights):
     """lights.json as a dict. The renderer's loader (render/schema.py) does not yet accept the
     agreed keys ``source_image`` and ``label``: they are dropped here (reported to the lead)."""
     doc = lights_document(lights)

@@ -89,20 +89,23 @@ def test_harmonic_fill_is_smooth_across_the_seam():
 
 
 def test_polygons_rasterise_by_pixel_centres():
-    lab = polygon_regions((16, 32), [[[2, 3], [6, 3], [6, 5], [2, 5]], [[10, 0], [12, 0], [12, 16], [10, 16]]])
-    assert (lab == 1).sum() == 4 * 2 and lab[3, 2] == 1 and lab[4, 5] == 1 and lab[5, 2] == 0
-    assert (lab == 2).sum() == 2 * 16
+    # Pixel centres at integers (docs/conventions.md): [1.5, 5.5] × [2.5, 4.5] holds columns 2–5, rows 3–4.
+    lab = polygon_regions((16, 32), [[[1.5, 2.5], [5.5, 2.5], [5.5, 4.5], [1.5, 4.5]],
+                                     [[9.5, -0.5], [11.5, -0.5], [11.5, 15.5], [9.5, 15.5]]])
+    assert (lab == 1).sum() == 4 * 2 and lab[3, 2] == 1 and lab[4, 5] == 1 and lab[5, 2] == 0 and lab[3, 1] == 0
+    assert (lab == 2).sum() == 2 * 16 and lab[0, 10] == 2 and lab[15, 11] == 2
 
 
 def test_regions_json(tmp_path):
     p = tmp_path / "regions.json"
     # Drawn on a half-size preview (16×8): scaled to the 32×16 map.
-    p.write_text(json.dumps({"image_size": [16, 8], "regions": [{"name": "w", "polygon": [[1, 1], [3, 1], [3, 2], [1, 2]]}]}))
+    # [0.5, 2.5] × [0.5, 1.5] on the 16×8 preview is [1.5, 5.5] × [1.5, 3.5] on the map: 4 × 2 pixels.
+    p.write_text(json.dumps({"image_size": [16, 8], "regions": [{"name": "w", "polygon": [[0.5, 0.5], [2.5, 0.5], [2.5, 1.5], [0.5, 1.5]]}]}))
     lab = read_regions_json(p, (16, 32))
-    assert (lab == 1).sum() == 4 * 2
+    assert (lab == 1).sum() == 4 * 2 and lab[2, 2] == 1 and lab[3, 5] == 1
 
 
-@pytest.mark.parametrize("poly", [[[-1, 0], [3, 0], [3, 3]], [[0, 0], [40, 0], [40, 3]], [[0, 0], [3, 0], [3, 17]]])
+@pytest.mark.parametrize("poly", [[[-1, 0], [3, 0], [3, 3]], [[0, 0], [31.6, 0], [31, 3]], [[0, 0], [3, 0], [3, 15.6]]])
 def test_regions_outside_the_image_are_errors(poly):
     with pytest.raises(IblkitError, match="outside"):
         polygon_regions((16, 32), [poly])
@@ -118,3 +121,18 @@ def test_bad_regions():
         extract_sources(a, threshold_regions(a, 1e6))
     with pytest.raises(IblkitError, match="whole map"):
         extract_sources(a, np.ones(a.shape[:2], int))
+
+
+def test_min_pixels_and_grow():
+    a, wins = _windows()
+    a[50, 5] = 100.0                                     # a one-pixel speck
+    assert threshold_regions(a, 5.0).max() == 4
+    assert threshold_regions(a, 5.0, min_pixels=2).max() == 3
+    grown = threshold_regions(a, 5.0, grow=1)
+    i0, i1, j0, j1, _ = wins[0]
+    assert (grown > 0)[i0 - 1:i1 + 1, j0 - 1:j1 + 1].all() and grown.max() == 4
+    # Growing wraps around longitude too.
+    b = np.full((16, 32, 3), 0.1)
+    b[5:7, 0] = 50.0
+    g = threshold_regions(b, 5.0, grow=1)
+    assert g[5, -1] == g[5, 0] == 1

@@ -22,12 +22,12 @@ from iblkit.progress import progress
 RESPONSES = ("auto", "linear", "debevec", "robertson")
 
 
-def sample_stack(infos: list[FrameInfo], n_samples: int, *, seed: int = 0, grid: int = 4096,
+def sample_stack(infos: list[FrameInfo], n_samples: int, *, seed: int = 0, grid: int | None = None,
                  offsets=None) -> np.ndarray:
     """Code values of *n_samples* pixels in every frame, (N, P, C), for response recovery.
 
     One pass over the frames keeps ~*grid* candidate pixels on a regular
-    lattice (seeded jitter); from them :func:`sample_pixels_stratified` picks,
+    lattice (seeded jitter; default max(4096, 4·n_samples)); from them :func:`sample_pixels_stratified` picks,
     per channel, pixels whose codes in the middle exposure spread evenly over
     the code range (Debevec & Malik's advice). Returns samples per channel
     stacked on the last axis.
@@ -36,6 +36,7 @@ def sample_stack(infos: list[FrameInfo], n_samples: int, *, seed: int = 0, grid:
     H, W = f0.height, f0.width
     C = 3 if f0.channels >= 3 else 1
     rng = np.random.default_rng(seed)
+    grid = grid or max(4096, 4 * n_samples)
     step = max(1, int(np.sqrt(H * W / grid)))
     ys = np.arange(step // 2, H, step)
     xs = np.arange(step // 2, W, step)
@@ -90,7 +91,7 @@ def _resolve_response(infos, response, lam, n_samples, seed, offsets):
         # Debevec & Malik: N(P−1) > (Z_max − Z_min); twice that, and at least 100
         levels = min(int(f0.max_code) + 1, 1024)
         n_samples = max(100, int(np.ceil(2 * levels / max(1, len(infos) - 1))))
-    samples = sample_stack(infos, n_samples if r == "debevec" else max(n_samples, 4000), seed=seed,
+    samples = sample_stack(infos, n_samples if r == "debevec" else max(n_samples, 10000), seed=seed,
                            offsets=offsets)
     ex = [fi.exposure for fi in infos]
     if r == "debevec":

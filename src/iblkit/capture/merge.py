@@ -30,6 +30,9 @@ Merges:
 """
 from __future__ import annotations
 
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,9 +42,14 @@ from iblkit.capture.response import Response, weight_hat, weight_robertson
 from iblkit.errors import IblkitError
 from iblkit.progress import progress
 
-#: weight given to the fall-back estimates (dark in every frame / saturated in every frame): far below any
-#: real weight (which are normalised to ≤ 1), far above float32's smallest normal number.
-_EPS_WEIGHT = 1e-30
+#: Weights given to the fall-back estimates: saturated in the shortest frame (_EPS_SAT) and dark in the
+#: longest (_EPS_DARK). Far below any real weight (those are normalised to ≤ 1 and floored at _W_MIN), far above
+#: float32's smallest normal number, and apart from each other, so that after the merge Σw alone tells a
+#: channel saturated in every frame (Σw = _EPS_SAT: every other frame gave 0) from everything else, and the
+#: merge needs no per-sample saturation bookkeeping.
+_EPS_SAT = 1e-30
+_EPS_DARK = 1e-33
+_W_MIN = 1e-26
 _BLOCK_SAMPLES = 1 << 20
 
 
@@ -156,19 +164,51 @@ def _stream(infos, sat, black, tables, float_fn, *, log_domain: bool, offsets=No
 
     tables(fi, sat, is_longest, is_shortest) → (w_lut, wx_lut) each (C, n_codes) for integer frames;
     float_fn(block, fi, sat, is_longest, is_shortest) → (w, wx) for float frames.
+    The sums are kept planar (C, H, W) so that every table look-up and addition runs on contiguous rows.
     """
     f0 = infos[0]
     H, W = f0.height, f0.width
     C = 3 if f0.channels >= 3 else 1
-    num = np.zeros((H, W, C), np.float32)
-    den = np.zeros((H, W, C), np.float32)
-    sat_all = np.ones((H, W, C), bool)
+    # blocks small against the image (temporaries: a few per block), large against Python's overhead
+    rows = max(1, min(_BLOCK_SAMPLES, max(H * W * C // 16, 1 << 14)) // (W * C))
+    n_threads = _threads(H // rows + 1)
+    pool = ThreadPoolExecutor(n_threads) if n_threads > 1 else None
+    try:
+        return _stream_frames(infos, sat, black, tables, float_fn, log_domain, offsets, desc, rows, pool, H, W, C)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
+def _all_saturated(px: np.ndarray, thr) -> bool:
+    """True if every sample of the frame is at or above its channel's clipping level (a subsample first)."""
+    sub = px[::16, ::16]
+    if not (sub >= thr).all():
+        return False
+    return bool((px >= thr).all())
+
+
+def _threads(n_blocks: int) -> int:
+    """Worker threads for the merge: IBLKIT_THREADS, else the CPUs this process may use (at most 8)."""
+    env = os.environ.get("IBLKIT_THREADS")
+    if env and env.isdigit() and int(env) > 0:
+        n = int(env)
+    else:
+        try:
+            n = len(os.sched_getaffinity(0))
+        except (AttributeError, OSError):
+            n = os.cpu_count() or 1
+    return max(1, min(n, 8, n_blocks))
+
+
+def _stream_frames(infos, sat, black, tables, float_fn, log_domain, offsets, desc, rows, pool, H, W, C):
+    num = np.zeros((C, H, W), np.float32)
+    den = np.zeros((C, H, W), np.float32)
     ex = [fi.exposure for fi in infos]
     i_long, i_short = int(np.argmax(ex)), int(np.argmin(ex))
     order = np.argsort(ex)[::-1]  # longest first: it tells the clipping level
-    # blocks small against the image (temporaries: a few per block), large against Python's overhead
-    rows = max(1, min(_BLOCK_SAMPLES, max(H * W * C // 16, 1 << 14)) // (W * C))
     means = np.zeros(len(infos))
+    scratch = threading.local()
     sat_codes = None
     for k in progress(order, total=len(order), desc=desc):
         fi = infos[k]
@@ -184,51 +224,69 @@ def _stream(infos, sat, black, tables, float_fn, *, log_domain: bool, offsets=No
                 raise IblkitError(f"saturation level {sat_codes.tolist()} is not above the black level "
                                   f"{black.tolist()}", path=fi.path, hint="check --saturation / black level")
         means[k] = float(np.minimum(px[::7, ::7].astype(np.float32), sat_codes.astype(np.float32)).mean())
-        if fi.kind == KIND_FLOAT:
+        if px.dtype.kind == "f":
+            thr = sat_codes.astype(np.float32)
             lut = None
         else:
+            thr = np.minimum(np.ceil(sat_codes), np.iinfo(px.dtype).max).astype(px.dtype)
             w_lut, wx_lut = tables(fi, sat_codes, k == i_long, k == i_short)
-            n = w_lut.shape[1]
-            w_flat = np.ascontiguousarray(w_lut, dtype=np.float32).ravel()
-            wx_flat = np.ascontiguousarray(wx_lut, dtype=np.float32).ravel()
-            chan_off = (np.arange(C, dtype=np.int32) * n)
-            lut = True
-        thr = sat_codes.astype(np.float32) if px.dtype.kind == "f" else \
-            np.minimum(np.ceil(sat_codes), np.iinfo(px.dtype).max).astype(px.dtype)
-        n_sat = 0
-        for r0 in range(0, H, rows):
+            lut = [(np.ascontiguousarray(w_lut[c], np.float32), np.ascontiguousarray(wx_lut[c], np.float32))
+                   for c in range(C)]
+        def block(r0, lut=lut, px=px, fi=fi, k=k):
             r1 = min(H, r0 + rows)
             zb = px[r0:r1]
-            s = zb >= thr
-            n_sat += int(np.count_nonzero(s.all(axis=2)))
-            sat_all[r0:r1] &= s
-            if lut:
-                idx = zb.astype(np.int32)
-                idx += chan_off
-                num[r0:r1] += np.take(wx_flat, idx)
-                den[r0:r1] += np.take(w_flat, idx)
+            if lut is not None:
+                # per-thread scratch row block, reused: no allocation (and no page faults) per block
+                t = getattr(scratch, "t", None)
+                if t is None:
+                    t = scratch.t = np.empty((rows, W), np.float32)
+                t = t[: r1 - r0]
+                for c in range(C):
+                    zc = zb[:, :, c]
+                    np.take(lut[c][1], zc, out=t)
+                    np.add(num[c, r0:r1], t, out=num[c, r0:r1])
+                    np.take(lut[c][0], zc, out=t)
+                    np.add(den[c, r0:r1], t, out=den[c, r0:r1])
             else:
                 w, wx = float_fn(zb, fi, sat_codes, k == i_long, k == i_short)
-                num[r0:r1] += wx
-                den[r0:r1] += w
-        if n_sat == H * W:
+                for c in range(C):
+                    num[c, r0:r1] += wx[:, :, c]
+                    den[c, r0:r1] += w[:, :, c]
+
+        # blocks are disjoint rows of the sums, and numpy releases the GIL: threads share the work exactly
+        # (each sample sees the same operations in the same order, so results do not depend on the threads)
+        starts = range(0, H, rows)
+        if pool is None:
+            for r0 in starts:
+                block(r0)
+        else:
+            list(pool.map(block, starts))
+        if _all_saturated(px, thr):
             raise IblkitError(f"every pixel is saturated (at or above {sat_codes.tolist()})", path=fi.path,
                               hint="remove this frame, or give the right level with --saturation")
         del px
     _frame_order_check(infos, means)
-    never = sat_all.any(axis=2)
-    del sat_all
-    empty = den <= 0
-    np.divide(num, den, out=num, where=~empty)
-    n_empty = int(np.count_nonzero(empty.any(axis=2)))
-    del den
-    if log_domain:
-        np.exp(num, out=num)
-    num[empty] = 0.0
+    # Σw = _EPS_SAT (± rounding; _EPS_DARK may add) exactly where a channel was saturated in every frame
+    never = np.zeros((H, W), bool)
+    for c in range(C):
+        never |= (den[c] >= 0.5 * _EPS_SAT) & (den[c] < 4 * _EPS_SAT)
     if never.all():
         raise IblkitError("every pixel is saturated in every frame: nothing was recorded",
                           path=infos[i_short].path, hint="add shorter exposures or check --saturation")
-    return num, never, sat_codes, {"pixels_without_data": n_empty}
+    n_empty = 0
+    for c in range(C):  # in place, one channel at a time: no full-size temporaries
+        empty = den[c] <= 0
+        n_empty = max(n_empty, int(np.count_nonzero(empty)))
+        np.divide(num[c], den[c], out=num[c], where=~empty)
+        if log_domain:
+            np.exp(num[c], out=num[c])
+        num[c][empty] = 0.0
+    del den
+    out = np.empty((H, W, C), np.float32)
+    for c in range(C):
+        out[:, :, c] = num[c]
+    del num
+    return out, never, sat_codes, {"pixels_without_data": n_empty}
 
 
 # ---------------------------------------------------------------------------
@@ -266,11 +324,12 @@ def merge_linear(infos: list[FrameInfo], *, saturation=None, black=0.0, gain: fl
             w[z >= sat[c]] = 0.0
             if longest:
                 dark = (w == 0) & (z < sat[c])
-                w[dark] = _EPS_WEIGHT
+                w[dark] = _EPS_DARK
             if shortest:
                 clip = z >= sat[c]
-                w[clip] = _EPS_WEIGHT
+                w[clip] = _EPS_SAT
                 x[clip] = s / e_min
+            w = np.where((w > 0) & (w < _W_MIN) & (w != _EPS_SAT) & (w != _EPS_DARK), _W_MIN, w)
             w_l.append(w)
             wx_l.append(w * x)
         return np.array(w_l), np.array(wx_l)
@@ -285,10 +344,10 @@ def merge_linear(infos: list[FrameInfo], *, saturation=None, black=0.0, gain: fl
         w = t * np.float32(fi.exposure / e_max)
         x = y / np.float32(fi.exposure)
         if longest:
-            w[(w == 0) & (y < s)] = _EPS_WEIGHT
+            w[(w == 0) & (y < s)] = _EPS_DARK
         if shortest and np.all(np.isfinite(s)):
             clip = y >= s
-            w[clip] = _EPS_WEIGHT
+            w[clip] = _EPS_SAT
             x = np.where(clip, s / np.float32(e_min), x)
         return w, w * x
 
@@ -331,11 +390,12 @@ def merge_debevec1997(infos: list[FrameInfo], response: Response, *, saturation=
             x = g - np.log(fi.exposure)
             w[z >= sat[c]] = 0.0
             if longest:
-                w[(w == 0) & (z < sat[c])] = _EPS_WEIGHT
+                w[(w == 0) & (z < sat[c])] = _EPS_DARK
             if shortest:
                 clip = z >= sat[c]
-                w[clip] = _EPS_WEIGHT
+                w[clip] = _EPS_SAT
                 x[clip] = np.interp(sat[c], z, g) - np.log(e_min)
+            w = np.where((w > 0) & (w < _W_MIN) & (w != _EPS_SAT) & (w != _EPS_DARK), _W_MIN, w)
             w_l.append(w)
             wx_l.append(w * x)
         return np.array(w_l), np.array(wx_l)
@@ -367,11 +427,12 @@ def merge_robertson2003(infos: list[FrameInfo], response: Response, *, saturatio
             x = I / fi.exposure
             w[z >= sat[c]] = 0.0
             if longest:
-                w[(w == 0) & (z < sat[c])] = _EPS_WEIGHT
+                w[(w == 0) & (z < sat[c])] = _EPS_DARK
             if shortest:
                 clip = z >= sat[c]
-                w[clip] = _EPS_WEIGHT
+                w[clip] = _EPS_SAT
                 x[clip] = np.interp(sat[c], z, I) / e_min
+            w = np.where((w > 0) & (w < _W_MIN) & (w != _EPS_SAT) & (w != _EPS_DARK), _W_MIN, w)
             w_l.append(w)
             wx_l.append(w * x)
         return np.array(w_l), np.array(wx_l)

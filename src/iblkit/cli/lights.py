@@ -39,7 +39,8 @@ def register(subparsers) -> None:
                      help="turn concentrated sources (luminance above --threshold) into area lights")
     src.add_argument("--regions", metavar="REGIONS_JSON",
                      help='sources outlined by hand: {"regions": [{"polygon": [[x, y], …]}, …]} in pixels '
-                          "of the probe image (implies --sources)")
+                          "of the probe image as stored (x = column, y = row, pixel centres at integers; "
+                          'optional "image_size": [W, H] if drawn on a resized copy)')
     p.add_argument("--threshold", type=_threshold, default=None,
                    help="source threshold: luminance in map units, or a multiple of the mean like '20x' "
                         "(default 20x)")
@@ -57,19 +58,21 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from iblkit.lights import export_lights, extract_lights, load_latlong
 
-    if args.threshold is not None and not (args.sources or args.regions):
-        raise IblkitError("--threshold only applies with --sources", path="--threshold")
+    if args.threshold is not None and not args.sources:
+        raise IblkitError("--threshold only applies with --sources (not with --regions, whose outlines are the sources)",
+                          path="--threshold")
     out = Path(args.out)
     probe = Path(args.probe)
     if out.exists() and not out.is_dir():
         raise IblkitError("output exists and is not a folder", path=out)
-    radiance, mapping = load_latlong(probe, args.fmt)
+    pr = load_latlong(probe, args.fmt)
     thr = rel = None
     if args.threshold is not None:
         kind, value = args.threshold
         thr, rel = (value, None) if kind == "absolute" else (None, value)
-    ex = extract_lights(radiance, method=args.method, count=args.count, sources=args.sources,
-                        regions=args.regions, threshold=thr, relative_threshold=rel, fill=args.fill,
+    ex = extract_lights(pr.radiance, method=args.method, count=args.count, sources=args.sources,
+                        regions=args.regions, regions_mapping=pr.mapping, regions_shape=pr.source_shape,
+                        threshold=thr, relative_threshold=rel, fill=args.fill,
                         min_pixels=args.min_pixels, grow=args.grow)
     # Everything is computed before the first file is written: a bad input leaves no output.
     files = export_lights(out, ex.lights, source_image=probe, residual=ex.residual,
@@ -79,7 +82,7 @@ def run(args) -> int:
         files["cluster_labels"] = str(write_labels(out / "cluster_labels.exr", ex.cluster_labels))
     n_area = int(ex.lights.illum.sum())
     summary = {"lights": len(ex.lights), "area_lights": n_area, "method": ex.lights.method,
-               "probe_mapping": mapping, "map_power": ex.map_power.tolist(),
+               "probe_mapping": pr.mapping, "map_power": ex.map_power.tolist(),
                "lights_power": ex.lights.total_power.tolist(), "power_error": ex.power_error, "files": files}
     line = (f"{len(ex.lights)} lights ({ex.lights.method}"
             + (f", {n_area} area lights" if n_area else "") + f") → {files['json']}; "

@@ -226,6 +226,9 @@ def planar_surface_mesh(camera: Camera, surface: LocalSurface, *, step: int = 1,
     if abs(side) < 1e-9:
         raise IblkitError(f"the camera lies in the plane of local surface {surface.name!r}",
                           hint="move the camera or the surface")
+    if surface.kind != "plane" and side < 0:
+        # a polygon faces the camera (a billboard emits, and is lit, on the camera's side)
+        n, side = -n, -side
     if surface.kind == "plane" and side < 0:
         raise IblkitError(f"the camera is below the ground plane {surface.name!r} (normal {n.round(3).tolist()})",
                           hint="flip the ground plane's normal towards the camera, or check the camera position")

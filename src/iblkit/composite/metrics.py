@@ -4,10 +4,12 @@ Definitions (used by the tests, the benchmark and ``composite_shoot``'s report):
 
 * relative RMSE over a region: √(Σ (c − t)²) / √(Σ t²) over the region's
   pixels and channels (an energy-normalised RMSE: one number per image).
-  Pixels where the *truth itself* is not converged — the sparse caustic
-  fireflies and the sun's sub-pixel glint in the mirror, flagged by the
-  truth's own two-half noise estimate |relnoise| > ``noise_cut`` — are
-  excluded and counted (``excluded_pixels``); "all" keeps them.
+  Pixels where either estimate is not converged — the sparse caustic
+  fireflies (sun light via the mirror or glass onto a diffuse surface, found
+  only by rare paths), flagged by the truth's or the composite's own
+  two-half noise estimate |relnoise| > ``noise_cut``, and the sun's
+  sub-pixel glint in the mirror — are excluded and counted
+  (``excluded_pixels``); "…_all" keeps them.
 * shadow region: pixels outside the objects (object_mask = 0) where the truth
   differs from the plate by more than 5 % (mean over channels of |t − p| / p).
 * albedo: median over fully covered ground pixels (truth alpha = 1 and our
@@ -56,12 +58,16 @@ def unconverged_truth(truth_path, relnoise_path=None, plate_max: float | None = 
     return bad
 
 
-def truth_metrics(composite, albedo, coverage, plate, truth: dict, *, noise_cut: float = 0.1) -> dict:
+def truth_metrics(composite, albedo, coverage, plate, truth: dict, *, noise_cut: float = 0.1,
+                  relnoise: np.ndarray | None = None) -> dict:
     """Numbers against a shoot's truth files (paths in *truth*: composite, albedo, object_mask, relnoise).
 
     The truth may have a higher resolution than *composite* by an integer
     factor (box-downsampled to compare; an excluded full-resolution pixel
-    excludes its block).
+    excludes its block). *relnoise*: the composite's own two-half noise
+    estimate; its unconverged pixels (|relnoise| > noise_cut, e.g. a caustic
+    firefly the truth does not share) are excluded as the truth's are, and
+    counted separately.
     """
     from iblkit.io import load_image
     out = {}
@@ -73,6 +79,11 @@ def truth_metrics(composite, albedo, coverage, plate, truth: dict, *, noise_cut:
     if f > 1:
         T = box_downsample(T, f)
         bad = box_downsample(bad[..., None].astype(np.float32), f)[..., 0] > 0
+    out["excluded_truth_pixels"] = int(bad.sum())
+    if relnoise is not None:
+        ours = np.abs(relnoise).max(-1) > noise_cut
+        out["excluded_composite_pixels"] = int((ours & ~bad).sum())
+        bad = bad | ours
     conv = ~bad
     M = None
     if "object_mask" in truth:

@@ -71,7 +71,7 @@ class Lighting:
         (bilinear, :func:`iblkit.probe.sample`) instead of per render saves
         time and guarantees the renders see identical texels.
         """
-        if self.mapping in ("iblkit", "blender", "mitsuba", "openexr", "pbrt"):
+        if self.mapping in ("iblkit", "blender", "mitsuba", "openexr", "pbrt", "latlong"):
             return self.probe, self.mapping
         if self._grid is None:
             from iblkit.probe import sample
@@ -130,6 +130,8 @@ class CompositeResult:
     composite (H, W, 3); albedo (H, W, 3) and irradiance (H, W, 3) on the local
     scene (0 elsewhere), coverage (H, W) of the albedo-mapped local scene;
     object_mask (H, W); render_with / render_without the two final renders;
+    relnoise (H, W, 3) the composite's own noise estimate (A − B)/(A + B) from
+    the two halves of the samples (as the truth files define it);
     albedo_range the out-of-[0, 1] report; stats numbers for the report
     (timings, plate reproduction, metrics against truth when present);
     outputs written file paths by role.
@@ -153,6 +155,7 @@ class CompositeResult:
     stats: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     outputs: dict = field(default_factory=dict)
+    relnoise: np.ndarray | None = None
 
     def summary(self) -> dict:
         s = {"mode": self.mode, "spp": self.spp, "albedo_iterations": self.albedo_iterations,
@@ -240,19 +243,51 @@ def local_scene_objects(meshes: list[SurfaceMesh], albedo_texture: np.ndarray | 
     return out
 
 
+@dataclass
+class HalfRenders:
+    """A render taken as two independent halves of its samples (seeds s and s + 1 000 003).
+
+    image : the full estimate, (n_a·A + n_b·B)/(n_a + n_b); half_a, half_b : the halves; aovs : the
+    same mean of the halves' AOVs; object_names : the renderer's object order.
+    The halves give a per-pixel noise estimate, relnoise = (A − B)/(A + B), defined as the
+    truth files' ``truth_composite_relnoise.exr``.
+    """
+
+    image: np.ndarray
+    half_a: np.ndarray
+    half_b: np.ndarray
+    aovs: dict
+    object_names: list
+    seconds: float
+
+
+SECOND_HALF_SEED = 1_000_003
+
+
 def render_local_scene(camera: Camera, lighting: Lighting, local_objects: list[dict], objects: list[dict], *,
-                       spp: int, seed: int, max_depth: int, aovs=("mask",), area_lights=()):
-    """Render the local scene (and the objects) from the plate camera with iblkit's renderer."""
+                       spp: int, seed: int, max_depth: int, aovs=("mask",), area_lights=()) -> HalfRenders:
+    """Render the local scene (and the objects) from the plate camera with iblkit's renderer.
+
+    Two halves of ⌈spp/2⌉ and ⌊spp/2⌋ samples with seeds ``seed`` and
+    ``seed + 1 000 003`` (every render of a composite uses the same two
+    seeds, so they keep sharing their random numbers), averaged.
+    """
     from iblkit.render import render
     scene = {"camera": camera.to_dict(), **lighting.scene_entries(),
              "objects": list(local_objects) + list(objects),
              "render": {"max_depth": int(max_depth), "spp": int(spp), "seed": int(seed)}}
     if area_lights:
         scene["area_lights"] = list(area_lights)
-    return render(scene, spp=int(spp), seed=int(seed), aovs=tuple(aovs))
+    na, nb = (int(spp) + 1) // 2, int(spp) // 2
+    a = render(scene, spp=na, seed=int(seed), aovs=tuple(aovs))
+    if nb == 0:
+        return HalfRenders(a.image, a.image, a.image, a.aovs, a.object_names, a.seconds)
+    b = render(scene, spp=nb, seed=int(seed) + SECOND_HALF_SEED, aovs=tuple(aovs))
+    wa, wb = na / (na + nb), nb / (na + nb)
+    mean = lambda x, y: (wa * x.astype(np.float64) + wb * y.astype(np.float64)).astype(np.float32)
+    aov = {k: mean(a.aovs[k], b.aovs[k]) for k in a.aovs}
+    return HalfRenders(mean(a.image, b.image), a.image, b.image, aov, a.object_names, a.seconds + b.seconds)
 
-
-# --- 3. albedo ------------------------------------------------------------------
 
 def recover_albedo(plate: np.ndarray, camera: Camera, meshes: list[SurfaceMesh], lighting: Lighting, *,
                    spp: int, seed: int, max_depth: int, iterations: int = 0, area_lights=()):
@@ -370,10 +405,17 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         else np.zeros(plate.shape[:2], np.float32)
     local_cov = np.clip(without.aovs["mask"][..., :nloc].sum(-1), 0.0, 1.0).astype(np.float32)
     R1, R0 = with_.image, without.image
-    if mode == "differential":
-        comp = differential_composite(plate, R1, R0, object_mask)
-    else:
-        comp = full_composite(plate, R1, R0, object_mask, local_cov)
+
+    def comp_of(rw, r0):
+        if mode == "differential":
+            return differential_composite(plate, rw, r0, object_mask)
+        return full_composite(plate, rw, r0, object_mask, local_cov)
+
+    comp = comp_of(R1, R0)
+    # per-pixel noise from the two halves (the truth files' definition): (A − B)/(A + B)
+    ca, cb = comp_of(with_.half_a, without.half_a), comp_of(with_.half_b, without.half_b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        relnoise = np.where(np.abs(ca + cb) > 0, (ca - cb) / (ca + cb), 0.0).astype(np.float32)
 
     covered = cover > 0
     stats = {"timings": timings, "local_pixels": int(covered.sum()),
@@ -383,12 +425,13 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         rel = np.abs(R0[covered] - plate[covered]) / np.maximum(np.abs(plate[covered]), 1e-30)
         stats["plate_reproduction_median_rel"] = float(np.median(rel))
         stats["plate_reproduction_p99_rel"] = float(np.quantile(rel, 0.99))
+    stats["unconverged_pixels"] = int((np.abs(relnoise).max(-1) > 0.1).sum())
     if cs.truth:
         from iblkit.composite.metrics import truth_metrics
-        stats["truth"] = truth_metrics(comp, albedo, cover, plate, cs.truth)
+        stats["truth"] = truth_metrics(comp, albedo, cover, plate, cs.truth, relnoise=relnoise)
     timings["total_s"] = time.perf_counter() - t0
     res = CompositeResult(comp, mode, plate, albedo, irradiance, cover, local_cov, object_mask, R1, R0, rng,
-                          cam, cs.camera_solve, int(spp), int(albedo_iterations), stats, warns)
+                          cam, cs.camera_solve, int(spp), int(albedo_iterations), stats, warns, relnoise=relnoise)
     for w in warns:
         warnings.warn(w, stacklevel=2)
     if out_dir is not None:
@@ -421,6 +464,8 @@ def write_composite_outputs(res: CompositeResult, out_dir: str | os.PathLike, *,
     put("object_mask", "object_mask.exr", res.object_mask[..., None])
     put("albedo_out_of_range", "albedo_out_of_range.png",
         np.repeat(res.albedo_range.mask[..., None].astype(np.float32), 3, -1))
+    if res.relnoise is not None:
+        put("relnoise", "composite_relnoise.exr", res.relnoise, half=True)
     put("render_with", "render_with_objects.exr", res.render_with)
     put("render_without", "render_without_objects.exr", res.render_without)
     if figure:
@@ -509,9 +554,13 @@ def solve_camera_from_points(points_csv, width: int, height: int, *, vfov_deg: f
                           "needs at least 6", path=points_csv,
                           hint="mark 6 or more points, or give the camera's vfov_deg in the scene")
     try:
-        return solve_camera_pnp(xy, XYZ, width, height, vfov_deg=vfov_deg if len(xy) < 6 else None)
+        sol = solve_camera_pnp(xy, XYZ, width, height, vfov_deg=vfov_deg if len(xy) < 6 else None)
     except IblkitError as e:
         raise IblkitError(e.message, path=points_csv, hint=e.hint) from None
+    if sol.focal_solved and vfov_deg is not None and abs(sol.camera.vfov_deg / float(vfov_deg) - 1) > 0.02:
+        sol.warnings.append(f"camera solve: the correspondences give vfov {sol.camera.vfov_deg:.2f}° but the scene "
+                            f"says {float(vfov_deg):.2f}°; using the solved one")
+    return sol
 
 
 def downsample_scene(cs: CompositeScene, factor: int) -> CompositeScene:
@@ -657,73 +706,97 @@ def scene_from_dict(d: dict, *, base, plate_path=None, lighting: Lighting | None
     return cs
 
 
+def probe_rotation(rot, where: str = "environment.rotation_deg") -> np.ndarray:
+    """``rotation_deg`` → the 3×3 rotation probe frame → world: an angle about +Y (right-handed, +X
+    turns towards −Z, as issue 4's renderer reads a number) or a 3×3 matrix."""
+    r = np.asarray(rot, float)
+    if r.shape == ():
+        a = math.radians(float(r))
+        c, s_ = math.cos(a), math.sin(a)
+        return np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])
+    if r.shape == (3, 3) and np.all(np.isfinite(r)) and np.allclose(r @ r.T, np.eye(3), atol=1e-6) \
+            and np.linalg.det(r) > 0:
+        return r
+    raise IblkitError("must be an angle about +Y in degrees or a 3×3 rotation matrix", path=where)
+
+
 def _lighting_from_dict(d, base: Path, source) -> Lighting:
+    """``environment`` (the probe without the sun, plate units) and ``sun`` (a table or a sun.json),
+    both in the probe's frame (as the sun stage writes them); ``environment.rotation_deg`` turns both
+    into the world frame, so the sun stays where the probe saw it."""
     env = d.get("environment")
     if not isinstance(env, dict) or "file" not in env:
         raise IblkitError("missing 'environment.file': the probe without the sun, in plate units", path=source)
+    for k in env:
+        if k not in ("file", "mapping", "rotation_deg"):
+            raise IblkitError(f"unknown key {k!r}", path=f"{source}: environment",
+                              hint="environment takes file, mapping, rotation_deg")
     f = env["file"]
     if isinstance(f, str):
         f = str((base / f).resolve())
         if not os.path.isfile(f):
             raise IblkitError("probe file not found", path=f)
+    R = probe_rotation(env.get("rotation_deg", 0.0))
     sun = d.get("sun")
     if isinstance(sun, str):
         p = (base / sun)
         if not p.is_file():
             raise IblkitError("sun file not found", path=p)
-        sun = json.loads(p.read_text())
+        try:
+            sun = json.loads(p.read_text())
+        except ValueError as e:
+            raise IblkitError(f"cannot parse: {e}", path=p) from None
     if sun is not None:
         for k in ("direction", "diameter_deg", "radiance"):
             if k not in sun:
                 raise IblkitError(f"the sun needs {k!r}", path=source)
-        sun = {k: sun[k] for k in ("direction", "diameter_deg", "radiance")}
-    return Lighting(probe=f, mapping=env.get("mapping", "mirrorball"), rotation_deg=env.get("rotation_deg", 0.0),
-                    sun=sun)
+        dvec = R @ np.asarray(sun["direction"], float)
+        sun = {"direction": (dvec / np.linalg.norm(dvec)).tolist(), "diameter_deg": float(sun["diameter_deg"]),
+               "radiance": [float(x) for x in np.broadcast_to(np.asarray(sun["radiance"], float), (3,))]}
+    return Lighting(probe=f, mapping=env.get("mapping", "mirrorball"), rotation_deg=R.tolist(), sun=sun)
 
 
-def load_composite_scene(path) -> CompositeScene:
-    """Read a composite scene file (TOML or JSON) → :class:`CompositeScene`."""
-    path = Path(path)
+def _read_scene_file(path: Path) -> dict:
     if not path.is_file():
         raise IblkitError("scene file not found", path=path)
-    text = path.read_text()
     try:
         if path.suffix.lower() == ".toml":
             import tomllib
-            d = tomllib.loads(text)
-        else:
-            d = json.loads(text)
+            return tomllib.loads(path.read_text())
+        return json.loads(path.read_text())
     except Exception as e:  # noqa: BLE001 - any parse error is the user's file
         raise IblkitError(f"cannot parse: {e}", path=path) from None
-    return scene_from_dict(d, base=path.parent, source=str(path))
+
+
+def load_composite_scene(path, points=None) -> CompositeScene:
+    """Read a composite scene file (TOML or JSON) → :class:`CompositeScene`.
+
+    The schema is issue 4's scene plus ``plate``, ``local_scene``,
+    ``camera_points`` and a ``[composite]`` table (mode, spp,
+    albedo_iterations, albedo_spp); see :func:`scene_from_dict`.
+    """
+    path = Path(path)
+    return scene_from_dict(_read_scene_file(path), base=path.parent, points=points, source=str(path))
 
 
 def composite_scene_file(path, out_dir=None, *, spp: int | None = None, mode: str | None = None,
                          albedo_iterations: int | None = None, points=None, figure: bool = True,
                          downsample: int = 1) -> CompositeResult:
-    """``iblkit composite scene.toml``: a scene file that names the plate, probe, sun and local scene."""
+    """``iblkit composite scene.toml``: a scene file that names the plate, probe, sun and local scene.
+
+    Arguments given here override the file's ``[composite]`` table.
+    """
+    import difflib
     path = Path(path)
-    if not path.is_file():
-        raise IblkitError("scene file not found", path=path)
-    if points is not None:
-        text = path.read_text()
-        import tomllib
-        d = tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
-        cs = scene_from_dict(d, base=path.parent, points=points, source=str(path))
-        c = d.get("composite", {}) or {}
-    else:
-        cs = load_composite_scene(path)
-        text = path.read_text()
-        import tomllib
-        d = tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
-        c = d.get("composite", {}) or {}
+    d = _read_scene_file(path)
+    c = d.get("composite", {}) or {}
     allowed = {"mode", "spp", "albedo_iterations", "albedo_spp"}
     for k in c:
         if k not in allowed:
-            import difflib
             m = difflib.get_close_matches(k, allowed, n=1)
             raise IblkitError(f"unknown key {k!r}", path=f"{path}: composite",
                               hint=f"did you mean {m[0]!r}?" if m else f"allowed: {', '.join(sorted(allowed))}")
+    cs = scene_from_dict(d, base=path.parent, points=points, source=str(path))
     cs = downsample_scene(cs, downsample)
     return composite_scene(cs, out_dir, spp=int(spp or c.get("spp", 256)), mode=mode or c.get("mode", "differential"),
                            albedo_iterations=int(albedo_iterations if albedo_iterations is not None

@@ -30,8 +30,9 @@ def run_demo(out: str | Path, *, shoot: str | Path | None = None, spp: int | Non
     summary: dict = {"out": str(out)}
     t0 = time.perf_counter()
     if shoot is None:
-        from iblkit.demo.synthetic import make_shoot
+        from iblkit.demo.synthetic import make_local_scene, make_shoot
         shoot = make_shoot(out / "shoot", seed=seed)
+        make_local_scene(shoot, seed=seed)
         say(f"synthesised a sunlit shoot (mirror-ball + gray-sphere brackets, plate, local scene) in {_rel(shoot)}/")
     shoot = Path(shoot)
     summary["shoot"] = str(shoot)

@@ -116,7 +116,8 @@ class SyntheticSky:
         return L
 
 
-def render_mirrorball(sky: SyntheticSky, n: int, supersample: int = 3, sun_supersample: int = 64) -> np.ndarray:
+def render_mirrorball(sky: SyntheticSky, n: int, supersample: int = 3, sun_supersample: int = 64,
+                      include_sun: bool = True) -> np.ndarray:
     """Box-filtered mirror-ball image (n, n, 3) of *sky* (reflectivity 1), 0 outside the ball.
 
     Pixels are averaged over ``supersample²`` sub-pixel directions; the few
@@ -133,6 +134,8 @@ def render_mirrorball(sky: SyntheticSky, n: int, supersample: int = 3, sun_super
             d = mirrorball_direction(np.where(inside, uu, 0), np.where(inside, vv, 0))
             img += np.where(inside[..., None], sky.radiance(d, include_sun=False), 0.0)
     img /= k * k
+    if not include_sun:
+        return img
     # the sun disk: integrate it exactly-enough over the pixels it touches
     s = sky.sun_direction
     su, sv = s[0] / np.sqrt(2 * (1 + s[2])), s[1] / np.sqrt(2 * (1 + s[2]))
@@ -241,4 +244,113 @@ def make_shoot(folder: str | os.PathLike, *, sky: SyntheticSky | None = None, pr
     }
     for name, obj in (("shoot.json", shoot), ("truth.json", truth)):
         (folder / name).write_text(json.dumps(obj, indent=2))
+    return folder
+
+
+def write_uv_sphere_obj(path: str | os.PathLike, center, radius: float, n_lon: int = 64, n_lat: int = 32) -> Path:
+    """Write a triangulated UV sphere with per-vertex normals as OBJ (world frame, outward winding)."""
+    center = np.asarray(center, dtype=np.float64)
+    th = np.linspace(0.0, np.pi, n_lat + 1)
+    ph = np.linspace(0.0, 2 * np.pi, n_lon + 1)[:-1]
+    T, P = np.meshgrid(th[1:-1], ph, indexing="ij")
+    ring = np.stack([np.sin(T) * np.sin(P), np.cos(T), np.sin(T) * np.cos(P)], axis=-1).reshape(-1, 3)
+    normals = np.concatenate([[[0, 1, 0]], ring, [[0, -1, 0]]])
+    verts = center + radius * normals
+    faces = []
+    top, bottom = 0, len(normals) - 1
+
+    def idx(i, j):
+        return 1 + i * n_lon + (j % n_lon)
+    for j in range(n_lon):
+        faces.append((top, idx(0, j), idx(0, j + 1)))
+        faces.append((bottom, idx(n_lat - 2, j + 1), idx(n_lat - 2, j)))
+    for i in range(n_lat - 2):
+        for j in range(n_lon):
+            a, b, c, d = idx(i, j), idx(i, j + 1), idx(i + 1, j), idx(i + 1, j + 1)
+            faces += [(a, c, b), (b, c, d)]
+    lines = [f"v {x:.7f} {y:.7f} {z:.7f}" for x, y, z in verts]
+    lines += [f"vn {x:.7f} {y:.7f} {z:.7f}" for x, y, z in normals]
+    lines += [f"f {a + 1}//{a + 1} {b + 1}//{b + 1} {c + 1}//{c + 1}" for a, b, c in faces]
+    from iblkit.io import atomic_output
+    path = Path(path)
+    with atomic_output(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def sky_latlong(sky: SyntheticSky, height: int = 256, supersample: int = 2) -> np.ndarray:
+    """The environment without the sun as an iblkit lat-long map (height × 2·height × 3), box-filtered."""
+    from iblkit.probe.latlong import latlong_direction
+    k = supersample
+    h, w = height, 2 * height
+    acc = np.zeros((h, w, 3))
+    for a in range(k):
+        for b in range(k):
+            s = (np.arange(w) + (a + 0.5) / k) / w
+            t = (np.arange(h) + (b + 0.5) / k) / h
+            ss, tt = np.meshgrid(s, t)
+            acc += sky.radiance(latlong_direction(ss, tt), include_sun=False)
+    return acc / (k * k)
+
+
+def make_local_scene(folder: str | os.PathLike, *, sky: SyntheticSky | None = None, gain: float = 180000.0,
+                     width: int = 320, height: int = 180, spp: int = 256, seed: int = 7,
+                     ground_half_size: float = 30.0) -> Path:
+    """Add a plate and a local scene (scene.json + objects/) to a synthetic shoot folder.
+
+    The plate is rendered by :mod:`iblkit.render` (the sky map + the sun disk, a
+    ground plane y = 0 with the same tiles the probe sees), in plate units.
+    The scene places a diffuse and a mirror sphere on that ground for the
+    compositor.
+    """
+    from iblkit.io import write_image
+    from iblkit.render import render
+
+    sky = sky or SyntheticSky()
+    folder = Path(folder)
+    (folder / "objects").mkdir(parents=True, exist_ok=True)
+    S, tile = ground_half_size, sky.tile_size_m
+    n_tiles = int(round(2 * S / tile))
+    i, j = np.meshgrid(np.arange(n_tiles), np.arange(n_tiles), indexing="ij")
+    a0, a1 = (np.asarray(a, dtype=np.float32) for a in sky.ground_albedo)
+    texture = np.where(((i + j) % 2 == 1)[..., None], a1, a0).astype(np.float32)
+    # row from the top ↔ z increasing, column ↔ x increasing (the shared shoots' mapping)
+    ground = {"vertices": np.array([[-S, 0, -S], [S, 0, -S], [S, 0, S], [-S, 0, S]], np.float32),
+              "faces": np.array([[0, 2, 1], [0, 3, 2]], np.uint32),
+              "uv": np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32)}
+    camera = {"position": [0.0, 1.1, 3.4], "look_at": [0.0, 0.3, 0.0], "up": [0.0, 1.0, 0.0],
+              "vfov_deg": 40.0, "width": width, "height": height, "pixel_filter": "box"}
+    plate_scene = {
+        "camera": camera,
+        "environment": {"file": (gain * sky_latlong(sky)).astype(np.float32), "mapping": "latlong"},
+        "sun": {"direction": sky.sun_direction.tolist(), "diameter_deg": sky.sun_diameter_deg,
+                "radiance": (gain * sky.sun_radiance).tolist()},
+        "objects": [{"name": "ground", "mesh": ground,
+                     "material": {"type": "diffuse", "texture": texture, "texture_encoding": "linear",
+                                  "texture_filter": "nearest"}}],
+        "render": {"spp": spp, "max_depth": 4, "seed": seed},
+    }
+    plate = render(plate_scene, aovs=()).image
+    write_image(folder / "plate.exr", plate)
+    write_uv_sphere_obj(folder / "objects" / "diffuse_sphere.obj", (-0.45, 0.25, 0.1), 0.25)
+    write_uv_sphere_obj(folder / "objects" / "mirror_sphere.obj", (0.35, 0.25, -0.3), 0.25)
+    scene = {
+        "camera": camera,
+        "ground_plane": {"point": [0.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0]},
+        "objects": [
+            {"name": "diffuse_sphere", "mesh": "objects/diffuse_sphere.obj",
+             "material": {"type": "diffuse", "reflectance": [0.8, 0.8, 0.8]}},
+            {"name": "mirror_sphere", "mesh": "objects/mirror_sphere.obj",
+             "material": {"type": "mirror", "reflectivity": [0.9, 0.9, 0.9]}},
+        ],
+    }
+    (folder / "scene.json").write_text(json.dumps(scene, indent=2))
+    shoot = json.loads((folder / "shoot.json").read_text())
+    shoot.update(plate="plate.exr", scene="scene.json")
+    (folder / "shoot.json").write_text(json.dumps(shoot, indent=2))
+    truth_path = folder / "truth.json"
+    if truth_path.exists():
+        truth = json.loads(truth_path.read_text())
+        truth["capture_point"] = [0.0, sky.capture_height_m, 0.0]
+        truth_path.write_text(json.dumps(truth, indent=2))
     return folder

@@ -31,8 +31,22 @@ def sample_lights(radiance, count: int, method: str = "median-cut") -> Lights:
     return fn(radiance, count)
 
 
-def load_latlong(path, fmt: str | None = None, convention: str | None = None) -> tuple[np.ndarray, str]:
-    """Read a probe and return it as iblkit lat-long radiance (H, W, 3) float64 and the mapping it came in.
+@dataclass
+class Probe:
+    """A probe read for light extraction.
+
+    radiance : (H, W, 3) float64 iblkit lat-long radiance.
+    mapping : the format it came in, ``"latlong:iblkit"``, ``"latlong:openexr"``, ``"mirrorball"`` …
+    source_shape : (rows, columns) of the image as stored (where ``--regions`` polygons are drawn).
+    """
+
+    radiance: np.ndarray
+    mapping: str
+    source_shape: tuple
+
+
+def load_latlong(path, fmt: str | None = None, convention: str | None = None) -> Probe:
+    """Read a probe and return it as iblkit lat-long radiance (:class:`Probe`).
 
     *fmt* / *convention* name the probe's format (``iblkit.probe.FORMATS``,
     e.g. ``latlong``, ``mirrorball``, ``cube``, ``openexr`` = ImfEnvmap
@@ -41,19 +55,31 @@ def load_latlong(path, fmt: str | None = None, convention: str | None = None) ->
     lat-long is resampled (power-preserving, :func:`iblkit.probe.resample`).
     """
     from iblkit.io import load_image
-    from iblkit.probe import detect_format, resample, resolve
+    from iblkit.probe import check_shape, detect_format, resample, resolve
     img = load_image(path)
     px = img.pixels
     px = px[:, :, :3] if px.shape[2] >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
     check_map(px, name=str(path))      # NaN / negative / empty before any resampling spreads them
     m = resolve(fmt, convention) if fmt else detect_format(img)
     name = m.fmt + (f":{m.convention}" if m.convention else "")
+    check_shape(m.fmt, *px.shape[:2], m.convention)
     if (m.fmt, m.convention) == ("latlong", "iblkit"):
-        from iblkit.probe import check_shape
-        check_shape("latlong", *px.shape[:2], "iblkit")
-        return px.astype(np.float64), name
+        return Probe(px.astype(np.float64), name, px.shape[:2])
     ll = resample(px, m.fmt, "latlong", src_convention=m.convention, dst_convention="iblkit")
-    return check_map(np.asarray(ll, dtype=np.float64), name=str(path)), name
+    return Probe(check_map(np.asarray(ll, dtype=np.float64), name=str(path)), name, px.shape[:2])
+
+
+def regions_to_latlong(labels, mapping: str, h: int, w: int) -> np.ndarray:
+    """Region labels drawn on a probe image of *mapping* → labels (h, w) of iblkit's lat-long (nearest pixel)."""
+    from iblkit.probe import direction_to_pixel, latlong_directions, parse_mapping
+    m = parse_mapping(mapping)
+    if (m.fmt, m.convention) == ("latlong", "iblkit") and labels.shape == (h, w):
+        return labels
+    sh, sw = labels.shape
+    x, y = direction_to_pixel(m.fmt, latlong_directions(h, w), sh, sw, m.convention)
+    j = np.clip(np.rint(x).astype(np.int64) % sw if m.fmt == "latlong" else np.rint(x).astype(np.int64), 0, sw - 1)
+    i = np.clip(np.rint(y).astype(np.int64), 0, sh - 1)
+    return labels[i, j]
 
 
 @dataclass
@@ -78,7 +104,8 @@ class Extraction:
 
 def extract_lights(radiance, *, method: str = "median-cut", count: int | None = None, sources: bool = False,
                    threshold: float | None = None, relative_threshold: float | None = None,
-                   regions: str | Path | None = None, fill: str = "harmonic", min_pixels: int = 1,
+                   regions: str | Path | None = None, regions_mapping: str = "latlong:iblkit",
+                   regions_shape: tuple | None = None, fill: str = "harmonic", min_pixels: int = 1,
                    grow: int = 0) -> Extraction:
     """Lights of a lat-long map (H, W, 3): clusters, concentrated sources, or both.
 
@@ -87,6 +114,10 @@ def extract_lights(radiance, *, method: str = "median-cut", count: int | None = 
       of polygons): one area light per region plus the residual map; with
       *count* as well, the residual is in turn sampled into *count* lights by
       *method* (then the lights stand for the whole map and ``residual_map`` is null).
+
+    *regions* polygons are in pixels of the probe image as stored: give its
+    ``regions_mapping`` and ``regions_shape`` (rows, columns) when that was not
+    an iblkit lat-long (:class:`Probe` has both).
     """
     a = check_map(radiance)
     total = map_power(a)
@@ -94,7 +125,8 @@ def extract_lights(radiance, *, method: str = "median-cut", count: int | None = 
         lights = sample_lights(a, 16 if count is None else count, method)
         return Extraction(lights, None, False, total)
     if regions is not None:
-        labels = read_regions_json(regions, a.shape[:2])
+        shape = a.shape[:2] if regions_shape is None else tuple(regions_shape)
+        labels = regions_to_latlong(read_regions_json(regions, shape), regions_mapping, *a.shape[:2])
     else:
         kw = {} if relative_threshold is None else {"relative": relative_threshold}
         labels = threshold_regions(a, threshold, min_pixels=min_pixels, grow=grow, **kw)

@@ -32,12 +32,14 @@ def _lloyd(pts, e, centres, iterations, tolerance, history):
     """Weighted spherical Lloyd iterations from *centres*; returns the new centres, appends J to *history*."""
     n = centres.shape[0]
     it = 0
+    level = []
     for it in range(1, iterations + 1):
         k = _nearest(pts, centres)
         sums = np.stack([np.bincount(k, e * pts[:, c], minlength=n) for c in range(3)], axis=1)
         wsum = np.bincount(k, e, minlength=n)
         dist = e * np.sum((pts - centres[k]) ** 2, axis=1)
         j = float(dist.sum())
+        level.append(j)
         history.append(j)
         norm = np.linalg.norm(sums, axis=1)
         ok = (norm > 0) & (wsum > 0)
@@ -57,7 +59,7 @@ def _lloyd(pts, e, centres, iterations, tolerance, history):
                     break
             new[empty[:len(picks)]] = pts[picks]
         centres = new
-        if empty.size == 0 and len(history) > 1 and history[-2] - j <= tolerance * history[-2]:
+        if empty.size == 0 and len(level) > 1 and level[-2] - j <= tolerance * level[-2]:
             break
     return centres, it
 
@@ -82,9 +84,10 @@ def kmeans_Cohen2001(radiance, count: int, *, iterations: int = 30, tolerance: f
     iterations : at most this many Lloyd iterations (on the coarse level, see below).
     tolerance : stop when J falls by less than this fraction in an iteration.
     refine, coarse_points : a map of more than *coarse_points* pixels is first
-        clustered on 2×2-block aggregates (each block one point at its power
-        centroid, weighted by its power), then *refine* iterations run on the
-        full map: the same optimum at a fraction of the cost.
+        clustered on 2×2-block aggregates (repeatedly halved; each block one point
+        at its power centroid, weighted by its power), then *refine* iterations run
+        on each finer level up to the full map: about the same optimum at a
+        fraction of the cost.
 
     Returns
     -------
@@ -112,10 +115,20 @@ def kmeans_Cohen2001(radiance, count: int, *, iterations: int = 30, tolerance: f
     history, its = [], []
     for depth, (p, e, _, _) in enumerate(reversed(levels)):
         lit = e > 0
-        last = depth == len(levels) - 1
-        steps = iterations if len(levels) == 1 else (refine if last else iterations)
-        centres, it = _lloyd(p[lit], e[lit], centres, steps, tolerance, history)
+        # Converge on the coarsest level; each finer one only refines.
+        centres, it = _lloyd(p[lit], e[lit], centres, iterations if depth == 0 else refine, tolerance, history)
         its.append(it)
-    labels = (_nearest(pts_all, centres) + 1).astype(np.int32).reshape(h, w)
+    lab = _nearest(pts_all, centres)
+    counts = np.bincount(lab, minlength=n)
+    for k in np.flatnonzero(counts == 0):
+        # A centre that serves no pixel (possible when N approaches the pixel count) takes the
+        # nearest pixel of a cluster that can spare one, so that there are N non-empty regions.
+        for p in np.argsort(-(pts_all @ centres[k]), kind="stable"):
+            if counts[lab[p]] > 1:
+                counts[lab[p]] -= 1
+                lab[p] = k
+                counts[k] = 1
+                break
+    labels = (lab + 1).astype(np.int32).reshape(h, w)
     return lights_from_labels(a, labels, n, method="kmeans",
                               info={"iterations": its, "objective": history})

@@ -140,11 +140,12 @@ def threshold_regions(radiance, threshold: float | None = None, *, relative: flo
 def polygon_regions(shape, polygons, *, name: str = "regions") -> np.ndarray:
     """Rasterise polygons in image coordinates into labels (H, W) int32 (polygon k → k + 1).
 
-    Coordinates are pixels, x to the right and y down from the image's
-    top-left corner (pixel (row i, column j) covers [j, j+1] × [i, i+1]); a
-    pixel belongs to the first polygon that contains its centre. Every
-    vertex must lie inside the image and every polygon must cover a pixel
-    centre, else :class:`IblkitError`.
+    Coordinates are the project's continuous pixel coordinates
+    (docs/conventions.md): x = column, y = row, pixel (row i, column j) has
+    its centre at (x, y) = (j, i) and covers [j − ½, j + ½] × [i − ½, i + ½].
+    A pixel belongs to the first polygon that contains its centre. Every
+    vertex must lie inside the image (−½ ≤ x ≤ W − ½, −½ ≤ y ≤ H − ½) and
+    every polygon must cover a pixel centre, else :class:`IblkitError`.
     """
     from matplotlib.path import Path as MplPath
     h, w = int(shape[0]), int(shape[1])
@@ -157,15 +158,16 @@ def polygon_regions(shape, polygons, *, name: str = "regions") -> np.ndarray:
             raise IblkitError(f"region {k}: a polygon needs at least 3 [x, y] vertices, got shape {p.shape}", path=name)
         if not np.all(np.isfinite(p)):
             raise IblkitError(f"region {k}: vertex coordinates must be finite numbers", path=name)
-        outside = (p[:, 0] < 0) | (p[:, 0] > w) | (p[:, 1] < 0) | (p[:, 1] > h)
+        outside = (p[:, 0] < -0.5) | (p[:, 0] > w - 0.5) | (p[:, 1] < -0.5) | (p[:, 1] > h - 0.5)
         if outside.any():
             v = p[np.argmax(outside)]
             raise IblkitError(f"region {k}: vertex ({v[0]:g}, {v[1]:g}) lies outside the {w}×{h} image",
-                              path=name, hint="coordinates are pixels from the top-left corner: 0 ≤ x ≤ W, 0 ≤ y ≤ H")
-        j0, j1 = int(np.floor(p[:, 0].min())), int(np.ceil(p[:, 0].max()))
-        i0, i1 = int(np.floor(p[:, 1].min())), int(np.ceil(p[:, 1].max()))
+                              path=name, hint="coordinates are pixels, x = column and y = row with pixel centres at "
+                                              f"integers: −0.5 ≤ x ≤ {w - 0.5:g}, −0.5 ≤ y ≤ {h - 0.5:g}")
+        j0, j1 = max(int(np.ceil(p[:, 0].min())), 0), min(int(np.floor(p[:, 0].max())) + 1, w)
+        i0, i1 = max(int(np.ceil(p[:, 1].min())), 0), min(int(np.floor(p[:, 1].max())) + 1, h)
         jj, ii = np.meshgrid(np.arange(j0, j1), np.arange(i0, i1))
-        centres = np.stack([jj.ravel() + 0.5, ii.ravel() + 0.5], axis=1)
+        centres = np.stack([jj.ravel(), ii.ravel()], axis=1).astype(np.float64)
         inside = MplPath(p).contains_points(centres).reshape(ii.shape) if centres.size else np.zeros(ii.shape, bool)
         sub = labels[i0:i1, j0:j1]
         free = inside & (sub == 0)
@@ -181,8 +183,9 @@ def read_regions_json(path, shape) -> np.ndarray:
 
     Accepted forms: ``{"regions": [{"polygon": [[x, y], …], "name": …}, …],
     "image_size": [W, H]}`` (``image_size`` optional: coordinates drawn on an
-    image of another size are scaled to the map), ``{"regions": [[[x, y], …], …]}``
-    or a bare list of polygons.
+    image of another size are scaled to the map, pixel centres onto pixel
+    centres), ``{"regions": [[[x, y], …], …]}`` or a bare list of polygons.
+    Coordinates as in :func:`polygon_regions` (pixel centres at integers).
     """
     path = Path(path)
     if not path.is_file():
@@ -212,7 +215,8 @@ def read_regions_json(path, shape) -> np.ndarray:
             raise IblkitError('"image_size" must be [width, height]', path=path) from None
         if sw <= 0 or sh <= 0:
             raise IblkitError('"image_size" must be positive', path=path)
-        polys = [p * np.array([w / sw, h / sh]) if p.ndim == 2 and p.shape[-1] == 2 else p for p in polys]
+        scale = np.array([w / sw, h / sh])
+        polys = [(p + 0.5) * scale - 0.5 if p.ndim == 2 and p.shape[-1] == 2 else p for p in polys]
     return polygon_regions((h, w), polys, name=os.fspath(path))
 
 

@@ -23,6 +23,7 @@ class Scene:
     spec: dict
     source: str | None = None
     _env_cache: np.ndarray | None = field(default=None, repr=False)
+    _bitmap_cache: dict = field(default_factory=dict, repr=False)
 
     @property
     def object_names(self) -> list[str]:
@@ -43,8 +44,8 @@ class Scene:
                 try:
                     self._env_cache = read_image(f, channels=3, normalize=True)
                 except IblkitError as e:
-                    raise IblkitError(f"environment.file: the probe cannot be loaded: {e.message}",
-                                      path=f, hint=e.hint) from None
+                    raise IblkitError(f"environment.file: the probe {f} cannot be loaded: {e.message}",
+                                      path=self.source, hint=e.hint) from None
         return self._env_cache
 
 
@@ -126,7 +127,8 @@ def _with_overrides(scene: Scene, spp, seed, time_budget, max_depth, crop=None) 
             raise IblkitError(f"max_depth must be −1 or ≥ 1, got {max_depth!r}")
         r["max_depth"] = int(max_depth)
     spec["render"] = r
-    return Scene(spec=spec, source=scene.source, _env_cache=scene._env_cache)
+    return Scene(spec=spec, source=scene.source, _env_cache=scene._env_cache,
+                 _bitmap_cache=scene._bitmap_cache)
 
 
 def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_AOVS,
@@ -148,7 +150,8 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     from iblkit import progress
     from iblkit._mitsuba import mitsuba
     from iblkit.render.build import build_mitsuba_scene
-    sc = _with_overrides(load_scene(scene), spp, seed, time_budget, max_depth, crop)
+    base_scene = load_scene(scene)
+    sc = _with_overrides(base_scene, spp, seed, time_budget, max_depth, crop)
     aovs = tuple(aovs or ())
     for a in aovs:
         if a not in KNOWN_AOVS:
@@ -159,6 +162,7 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     mi = mitsuba()
     r = sc.spec["render"]
     mscene, integ, names = build_mitsuba_scene(sc, aovs)
+    base_scene._env_cache = sc._env_cache          # a Scene reused across renders loads its probe once
     total, budget = r["spp"], r["time_budget"]
     cam = sc.spec["camera"]
     npix = cam["crop"][2] * cam["crop"][3] if cam.get("crop") else cam["width"] * cam["height"]

@@ -138,9 +138,10 @@ def _mesh_from_arrays(mi, name, g, props_extra):
     return mesh
 
 
-def _check_mesh_file(path: str, key: str):
+def _check_mesh_file(path: str, key: str, scene_src=None):
     """Catch what Mitsuba would crash on or silently accept: no faces, NaN vertices."""
     p = Path(path)
+    key = f"{key} ({p})"
     if p.suffix.lower() == ".obj":
         nv = nf = 0
         with open(p, "rb") as fh:
@@ -153,14 +154,24 @@ def _check_mesh_file(path: str, key: str):
                             raise ValueError
                     except ValueError:
                         raise IblkitError(f"{key}: vertex {nv} is not 3 finite numbers: "
-                                          f"{line.decode(errors='replace').strip()!r}", path=p) from None
+                                          f"{line.decode(errors='replace').strip()!r}", path=scene_src,
+                                          hint="fix or re-export the mesh") from None
                 elif line.startswith(b"f "):
                     nf += 1
         if nf == 0 or nv == 0:
-            raise IblkitError(f"{key}: mesh has no faces" if nv else f"{key}: mesh has no vertices", path=p)
+            raise IblkitError(f"{key}: mesh has no faces" if nv else f"{key}: mesh has no vertices",
+                              path=scene_src, hint="export the mesh with its faces (triangles)")
+    elif p.suffix.lower() == ".ply":
+        head = p.read_bytes()[:4096]
+        if not head.startswith(b"ply"):
+            raise IblkitError(f"{key}: not a PLY file", path=scene_src)
+        import re
+        m = re.search(rb"element face (\d+)", head)
+        if not m or int(m.group(1)) == 0:
+            raise IblkitError(f"{key}: mesh has no faces", path=scene_src)
 
 
-def _shape_dict(mi, o: dict, key: str) -> dict | object:
+def _shape_dict(mi, o: dict, key: str, scene_src=None) -> dict | object:
     """One object of the schema → a Mitsuba shape dict (or a Mesh instance for arrays)."""
     props = {}
     kind = o["kind"]
@@ -175,7 +186,7 @@ def _shape_dict(mi, o: dict, key: str) -> dict | object:
                     N = g["normals"] @ np.linalg.inv(M[:3, :3])
                     g["normals"] = (N / np.linalg.norm(N, axis=1, keepdims=True)).astype(np.float32)
             return {"__arrays__": g}
-        _check_mesh_file(o["mesh"], f"{key}.mesh")
+        _check_mesh_file(o["mesh"], f"{key}.mesh", scene_src)
         d = {"type": Path(o["mesh"]).suffix.lower()[1:], "filename": o["mesh"], "face_normals": False}
         if M is not None:
             d["to_world"] = mi.ScalarTransform4f(M.tolist())
@@ -224,8 +235,9 @@ def build_mitsuba_scene(scene, aovs=()):
         sensor = {"type": "perspective", "fov": cam["vfov_deg"], "fov_axis": "y", "to_world": to_world,
                   "near_clip": 1e-3, "far_clip": 1e7}
         if "principal_point" in cam:
-            sensor["principal_point_offset_x"] = cam["principal_point"][0]
-            sensor["principal_point_offset_y"] = cam["principal_point"][1]
+            # Mitsuba measures the offset the other way round (checked in tests/render)
+            sensor["principal_point_offset_x"] = -cam["principal_point"][0]
+            sensor["principal_point_offset_y"] = -cam["principal_point"][1]
     else:
         h = cam["ortho_height"] / 2
         aspect = cam["width"] / cam["height"]
@@ -252,16 +264,21 @@ def build_mitsuba_scene(scene, aovs=()):
                                     "radiance": _rgb(mi, np.asarray(env["constant"]) * env["strength"])}
                 has_emitters = True
         else:
-            img = scene.environment_image()
-            bmp = _env.to_mitsuba_bitmap(img, env["mapping"], env.get("convention", "iblkit"),
-                                         env.get("resolution"), source=scene.describe("environment.file"))
+            ck = (env["mapping"], env.get("convention"), env.get("resolution"))
+            bmp = scene._bitmap_cache.get(ck)
+            if bmp is None:
+                img = scene.environment_image()
+                bmp = _env.to_mitsuba_bitmap(img, env["mapping"], env.get("convention", "iblkit"),
+                                             env.get("resolution"), source=scene.describe("environment.file"))
+                scene._bitmap_cache[ck] = bmp
             if env["strength"] > 0 and bmp.max() > 0:
                 d["environment"] = {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(bmp)),
                                     "scale": env["strength"], "to_world": mi.ScalarTransform4f(T.tolist())}
                 has_emitters = True
 
     cfg = _integ.IntegratorConfig(max_depth=spec["render"]["max_depth"], rr_depth=spec["render"]["rr_depth"],
-                                  aovs=tuple(aovs))
+                                  aovs=tuple(aovs),
+                                  emitter_nee=spec["render"]["env_sampling"] == "importance")
     cfg.suns = [_integ.DiskLight(tuple(s["direction"]), s["one_minus_cos"], tuple(s["radiance"]), s["illum"])
                 for s in spec["suns"] if max(s["radiance"]) > 0]
 
@@ -271,7 +288,7 @@ def build_mitsuba_scene(scene, aovs=()):
     for i, o in enumerate(spec["objects"]):
         key = f"objects[{i}]" if o["name"] != "ground_plane" else "ground_plane"
         sid = f"obj{i}"
-        sd = _shape_dict(mi, o, key)
+        sd = _shape_dict(mi, o, key, scene.source)
         m = o["material"]
         bsdf = bsdf_dict(mi, m, f"{key}.material")
         extra = {}
@@ -286,7 +303,9 @@ def build_mitsuba_scene(scene, aovs=()):
                 rad = _rgb(mi, np.asarray(m["radiance"]) * m["strength"])
             extra["emitter"] = {"type": "area", "radiance": rad}
             if not m["sample_as_light"]:
-                extra["emitter"]["sampling_weight"] = 0.0
+                # (almost) never chosen for NEE: found by BSDF rays (MIS weight → 1); not 0, which
+                # Mitsuba rejects when it is the only emitter
+                extra["emitter"]["sampling_weight"] = 1e-6
             has_emitters = True
         if "__arrays__" in sd:
             arrays[sid] = (sd["__arrays__"], bsdf, extra)
@@ -328,7 +347,7 @@ def build_mitsuba_scene(scene, aovs=()):
         else:
             o = {"kind": "mesh" if a["shape"] == "mesh" else "polygon", "mesh": a.get("mesh"),
                  "polygon": a.get("polygon"), "transform": a["transform"]}
-            sd = _shape_dict(mi, o, f"area_lights[{j}]")
+            sd = _shape_dict(mi, o, f"area_lights[{j}]", scene.source)
             if "__arrays__" in sd:
                 arrays[sid] = (sd["__arrays__"], black, {"emitter": em})
             else:

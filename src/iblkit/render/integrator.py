@@ -70,6 +70,7 @@ class IntegratorConfig:
     rr_depth: int = 5
     suns: list = field(default_factory=list)
     has_emitters: bool = True           # Mitsuba emitters (envmap / area lights) exist
+    emitter_nee: bool = True            # sample them (False: found by BSDF rays only — a diagnostic)
     camera_hidden: list = field(default_factory=list)   # shapes camera rays pass through
     shadowless: list = field(default_factory=list)      # shapes shadow rays pass through
     absorbing: list = field(default_factory=list)       # (shape, sigma_a RGB) interiors
@@ -230,12 +231,19 @@ def _make_class(mi_module):
             while dr.hint(active, max_iterations=self.max_depth, label="iblpath"):
                 bsdf = si.bsdf(ray)
                 camera_ray = depth == 0
+                if dr.hint(len(cfg.absorbing) > 0, mode="scalar"):
+                    # the segment that arrived here ran inside an absorbing interior: attenuate
+                    # before anything found at this vertex (emission, NEE) is counted
+                    beta *= self._absorption(si, ray)
 
                 # ---- emission found by the previous BSDF sample (or the camera ray)
                 if dr.hint(cfg.has_emitters, mode="scalar"):
                     ds = mi.DirectionSample3f(scene, si=si, ref=prev_si)
-                    em_pdf = scene.pdf_emitter_direction(prev_si, ds, ~prev_delta)
-                    w_em = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, em_pdf))
+                    if dr.hint(cfg.emitter_nee, mode="scalar"):
+                        em_pdf = scene.pdf_emitter_direction(prev_si, ds, ~prev_delta)
+                        w_em = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, em_pdf))
+                    else:
+                        w_em = mi.Float(1.0)
                     L += beta * w_em * ds.emitter.eval(si, active)
                 if dr.hint(len(cfg.suns) > 0, mode="scalar"):
                     escaped = active & ~si.is_valid()
@@ -247,7 +255,7 @@ def _make_class(mi_module):
                 active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
 
                 # ---- NEE: Mitsuba emitters (envmap, area lights)
-                if dr.hint(cfg.has_emitters, mode="scalar"):
+                if dr.hint(cfg.has_emitters and cfg.emitter_nee, mode="scalar"):
                     test_vis = len(cfg.shadowless) == 0
                     ds, em_w = scene.sample_emitter_direction(si, sampler.next_2d(), test_vis, active_em)
                     act = active_em & (ds.pdf != 0.0)
@@ -275,8 +283,6 @@ def _make_class(mi_module):
                 # ---- BSDF sample: continue the path
                 bs, bw = bsdf.sample(bsdf_ctx, si, sampler.next_1d(), sampler.next_2d(), active_next)
                 ray_next = si.spawn_ray(si.to_world(bs.wo))
-                if dr.hint(len(cfg.absorbing) > 0, mode="scalar"):
-                    beta *= self._absorption(si, ray)
                 beta *= bw
                 eta *= bs.eta
                 prev_si = dr.detach(si, True)

@@ -53,7 +53,7 @@ AREA_KEYS = {"name", "shape", "center", "normal", "size", "radius", "radiance", 
 GROUND_KEYS = {"point", "normal", "size", "material", "name", "visible_to_camera", "casts_shadows"}
 OBJECT_KEYS = {"name", "mesh", "sphere", "rectangle", "polygon", "transform", "material",
                "visible_to_camera", "casts_shadows", "flip_normals"}
-RENDER_KEYS = {"spp", "max_depth", "seed", "time_budget", "rr_depth", "pass_spp"}
+RENDER_KEYS = {"spp", "max_depth", "seed", "time_budget", "rr_depth", "pass_spp", "env_sampling"}
 TRANSFORM_KEYS = {"matrix", "translate", "rotate_deg", "scale"}
 PIXEL_FILTERS = ("box", "gaussian", "tent")
 
@@ -594,7 +594,9 @@ def _render(r, src) -> dict:
            "seed": num(r.get("seed", 0), "render.seed", src, lo=0, hi=2 ** 31 - 1, integer=True),
            "rr_depth": num(r.get("rr_depth", 5), "render.rr_depth", src, lo=1, hi=1024, integer=True),
            "pass_spp": num(r.get("pass_spp", 16), "render.pass_spp", src, lo=1, hi=2 ** 16, integer=True),
-           "time_budget": None}
+           "time_budget": None,
+           "env_sampling": choice(r.get("env_sampling", "importance"), ("importance", "bsdf"),
+                                  "render.env_sampling", src)}
     if out["max_depth"] == 0:
         raise _err("must be −1 (unbounded) or ≥ 1", "render.max_depth", src)
     if r.get("time_budget") is not None:

@@ -1,0 +1,135 @@
+"""Frames from files: EXIF, f-number/ISO, and every bad input of the issue, through the API and the CLI."""
+import json
+
+import numpy as np
+import pytest
+
+from iblkit import IblkitError
+from iblkit.capture import assemble_hdr, parse_times, stack_info
+from iblkit.cli import main
+from iblkit.io import load_image, write_image
+
+from capture_synth import sensor_stack
+
+
+def _tif(path, codes, **meta):
+    write_image(path, codes.astype(np.float32) / 65535.0, metadata=meta or None)
+    return path
+
+
+@pytest.fixture
+def stack(tmp_path, scene):
+    times = [1 / 60, 1 / 250, 1 / 1000]
+    frames = sensor_stack(scene, times)
+    paths = [_tif(tmp_path / f"f{k}.tif", f) for k, f in enumerate(frames)]
+    return tmp_path, paths, times
+
+
+def test_parse_times():
+    assert parse_times("1/60,1/250, 0.001,2") == pytest.approx([1 / 60, 0.004, 0.001, 2.0])
+    for bad in ["1/0", "-1", "abc", "0"]:
+        with pytest.raises(IblkitError):
+            parse_times(bad)
+
+
+def test_exif_time_fnumber_iso(tmp_path):
+    # JPEG: OpenImageIO's TIFF writer keeps ExposureTime and FNumber but drops ISO
+    a = np.full((8, 8, 3), 0.3, np.float32)
+    p1, p2 = tmp_path / "a.jpg", tmp_path / "b.jpg"
+    write_image(p1, a, metadata={"ExposureTime": 1 / 100, "FNumber": 8.0, "Exif:ISOSpeedRatings": 100})
+    write_image(p2, a, metadata={"ExposureTime": 1 / 100, "FNumber": 4.0, "Exif:ISOSpeedRatings": 400})
+    infos = stack_info([p1, p2])
+    assert infos[0].exposure_time == pytest.approx(0.01, rel=1e-3) and infos[0].time_source == "exif"
+    # same time, 2 stops wider, 2 stops more gain: 16× the exposure of the first
+    assert infos[1].exposure / infos[0].exposure == pytest.approx(16.0)
+
+
+def test_files_assemble_like_arrays(stack, scene):
+    d, paths, times = stack
+    res = assemble_hdr(paths, times)
+    assert res.method == "linear" and res.radiance.shape == scene.shape
+    assert np.array_equal(res.never_recorded[10:14, 20:24], np.ones((4, 4), bool))
+
+
+@pytest.mark.parametrize("case", ["single", "sizes", "duplicate", "unsorted", "missing_times", "eight_bit_linear",
+                                  "all_saturated", "nan", "truncated", "unknown_ext", "missing_file"])
+def test_bad_input_cli(tmp_path, stack, case, capsys):
+    d, paths, times = stack
+    args, tstr, needle = [str(p) for p in paths], "1/60,1/250,1/1000", None
+    if case == "single":
+        args, tstr, needle = args[:1], "1/60", "at least 2 frames"
+    elif case == "sizes":
+        _tif(d / "small.tif", np.zeros((10, 10, 3), np.uint16) + 100)
+        args[1], needle = str(d / "small.tif"), "small.tif"
+    elif case == "duplicate":
+        tstr, needle = "1/60,1/60,1/1000", "same exposure"
+    elif case == "unsorted":
+        tstr, needle = "1/1000,1/250,1/60", "darker"
+    elif case == "missing_times":
+        tstr, needle = None, "no exposure time"
+    elif case == "eight_bit_linear":
+        for k in range(2):
+            write_image(d / f"e{k}.png", np.full((8, 8, 3), 0.2 * (k + 1), np.float32))
+        args, tstr, needle = [str(d / "e0.png"), str(d / "e1.png")], "1/100,1/50", "8-bit"
+        args += ["--response", "linear"]
+    elif case == "all_saturated":
+        for k in range(2):
+            _tif(d / f"s{k}.tif", np.full((8, 8, 3), 65535, np.uint16))
+        args, tstr, needle = [str(d / "s0.tif"), str(d / "s1.tif")], "1/100,1/50", "saturated"
+    elif case == "nan":
+        a = np.ones((8, 8, 3), np.float32) * np.linspace(0.1, 0.5, 8)[:, None, None]
+        b = a / 4
+        b[3, 3] = np.nan
+        write_image(d / "a.exr", a)
+        write_image(d / "b.exr", b)
+        args, tstr, needle = [str(d / "a.exr"), str(d / "b.exr")], "1/10,1/40", "NaN"
+    elif case == "truncated":
+        raw = paths[1].read_bytes()
+        (d / "cut.tif").write_bytes(raw[: len(raw) // 3])
+        args[1], needle = str(d / "cut.tif"), "cut.tif"
+    elif case == "unknown_ext":
+        (d / "frame.xyz").write_bytes(b"\0" * 100)
+        args[1], needle = str(d / "frame.xyz"), "extension"
+    elif case == "missing_file":
+        args[1], needle = str(d / "nope.tif"), "not found"
+    out = d / "out.exr"
+    cmd = ["assemble", *args, "--out", str(out), "--mask", str(d / "mask.png")]
+    if tstr:
+        cmd += ["--times", tstr]
+    rc = main(cmd)
+    err = capsys.readouterr().err
+    assert rc != 0
+    assert needle.lower() in err.lower(), err
+    assert "Traceback" not in err
+    assert not out.exists() and not (d / "mask.png").exists()
+
+
+def test_cli_success_json_mask_scale(stack, capsys):
+    d, paths, times = stack
+    cal = d / "cal.json"
+    cal.write_text(json.dumps({"lens_ratio": [2, 2, 2], "mirror_reflectivity": [0.5, 0.5, 0.5]}))
+    rc = main(["assemble", *map(str, paths), "--times", "1/60,1/250,1/1000", "--out", str(d / "a.exr"),
+               "--mask", str(d / "m.png"), "--json"])
+    s = json.loads(capsys.readouterr().out)
+    assert rc == 0 and s["never_recorded"] == 16 and s["width"] == 96 and s["dynamic_range"] > 1e3
+    rc = main(["assemble", *map(str, paths), "--times", "1/60,1/250,1/1000", "--out", str(d / "b.exr"),
+               "--calibration", str(cal), "--quiet"])
+    assert rc == 0 and capsys.readouterr().out == ""
+    a, b = load_image(d / "a.exr").pixels, load_image(d / "b.exr").pixels
+    assert np.allclose(b, a * 4, rtol=1e-6)
+    m = load_image(d / "m.png").pixels
+    assert m.shape[:2] == (64, 96) and (m[..., 0] > 0).sum() == 16
+
+
+def test_cli_calibrate(tmp_path, capsys):
+    ref = np.ones((20, 20, 3), np.float32) * 3.0
+    write_image(tmp_path / "ref.exr", ref)
+    write_image(tmp_path / "probe.exr", ref / np.array([1.42, 1.40, 1.38], np.float32))
+    cal = tmp_path / "cal.json"
+    rc = main(["calibrate", "lens", str(tmp_path / "ref.exr"), str(tmp_path / "probe.exr"), "--region", "2,2,10,10",
+               "--write", str(cal), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and np.allclose(out["value"], [1.42, 1.40, 1.38], rtol=1e-5)
+    assert np.allclose(json.loads(cal.read_text())["lens_ratio"], [1.42, 1.40, 1.38], rtol=1e-5)
+    rc = main(["calibrate", "mirror", str(tmp_path / "ref.exr"), "--direct", "0,0,5,5", "--reflected", "30,0,5,5"])
+    assert rc == 2 and "outside" in capsys.readouterr().err
