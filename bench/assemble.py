@@ -178,7 +178,10 @@ def main() -> int:
     case = f"synthetic 3×{mp:.0f}MP 16-bit"
     infos = frames_from_arrays(frames16, times)
     t, p, _ = measure(lambda: merge_linear(infos), 2)
-    add(case, "iblkit merge_linear", t, p, out_bytes, "16-bit, noise-aware weights")
+    add(case, "iblkit merge_linear", t, p, out_bytes, "16-bit, weights=shot (default, 1 pass)")
+    t, p, _ = measure(lambda: merge_linear(infos, weights="variance", gain=0.6, read_noise=2.0), 1)
+    add(case, "iblkit merge_linear weights=variance", t, p, out_bytes, "16-bit, shot+read noise, 2 passes",
+        ref="iblkit merge_linear")
     frames8 = [(f >> 8).astype(np.uint8)[..., ::-1].copy() for f in frames16]
     lin = np.linspace(1e-3, 1.0, 256, dtype=np.float32)[:, None, None].repeat(3, axis=2)
     t32 = np.array(times, np.float32)

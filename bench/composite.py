@@ -83,18 +83,21 @@ def main() -> int:
     print(f"\niblkit composite --shoot {shoot.name} ({640 // a.downsample}×{360 // a.downsample}), "
           f"Mitsuba variant {variant()}, {os.cpu_count()} CPUs")
     hdr = ("spp", "wall s", "cpu s", "peak MB", "albedo s", "renders s", "image %", "shadow %", "objects %",
-           "albedo med %", "image/bar", "shadow/bar", "albedo/bar")
+           "albedo med %", "image/bar", "shadow/bar", "albedo/bar", "fireflies", "image all %")
     print(" | ".join(f"{h:>10}" for h in hdr))
     for r in rows:
         tm = r["timings"]
         vals = (r["spp"], r["wall_s"], r["cpu_s"], r["peak_mb"], tm["albedo_s"],
                 tm["render_without_s"] + tm["render_with_s"], 100 * r["rel_rmse_image"],
                 100 * r["rel_rmse_shadow"], 100 * r["rel_rmse_objects"], 100 * r["albedo_median_rel_error"],
-                r["rel_rmse_image"] / 0.03, r["rel_rmse_shadow"] / 0.05, r["albedo_median_rel_error"] / 0.03)
-        print(" | ".join(f"{v:>10.0f}" if i == 0 else f"{v:>10.2f}" for i, v in enumerate(vals)))
+                r["rel_rmse_image"] / 0.03, r["rel_rmse_shadow"] / 0.05, r["albedo_median_rel_error"] / 0.03,
+                r.get("excluded_composite_pixels", 0), 100 * r["rel_rmse_image_all"])
+        print(" | ".join(f"{v:>10.0f}" if i in (0, 13) else f"{v:>10.2f}" for i, v in enumerate(vals)))
     print(f"\npeer: the Cycles truth's own noise (2048 spp, RMS half-difference): image {100 * tn['image']:.2f} %, "
-          f"shadows {100 * tn['shadow']:.2f} %; excluded pixels (truth unconverged or sun glint): "
-          f"{rows[-1].get('excluded_pixels')}")
+          f"shadows {100 * tn['shadow']:.2f} %; pixels excluded from the errors: truth unconverged or sun glint "
+          f"{rows[-1].get('excluded_truth_pixels')}, plus our own fireflies (column 'fireflies'); 'image all %' "
+          f"keeps every pixel (dominated by the sub-pixel sun glint in the mirror sphere)")
+    print("cpu s < 2 × wall s means the 2 cores were shared with other work during the run")
     ok = [r for r in rows if r["rel_rmse_image"] < 0.03 and r["rel_rmse_shadow"] < 0.05 and
           r["albedo_median_rel_error"] < 0.03]
     if ok:

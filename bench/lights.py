@@ -1,6 +1,6 @@
 """Benchmark of light extraction (issue 6) against colour-hdri, measured in the same run.
 
-    python bench/lights.py [--peer-counts 16,256] [--render] [--spp 4096]
+    python bench/lights.py [--peer-counts 16,256] [--peer-full] [--render] [--spp 4096]
 
 1. Speed: median cut of the 1024×512 Grace map into 256 lights (target < 50 ms),
    our variance minimisation and k-means, and colour-hdri's
@@ -30,14 +30,18 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "real"
 
 
-def _timeit(fn, *args, repeat=10):
+def _timeit(fn, *args, repeat=10, cpu=False):
+    """(best, median) wall-clock seconds of fn(*args); with *cpu*, also the best process CPU time
+    (less sensitive to other jobs on a shared machine)."""
     fn(*args)  # warm caches (pixel geometry), imports
-    ts = []
+    ts, cs = [], []
     for _ in range(repeat):
+        c = time.process_time()
         t = time.perf_counter()
         fn(*args)
         ts.append(time.perf_counter() - t)
-    return min(ts), statistics.median(ts)
+        cs.append(time.process_time() - c)
+    return (min(ts), statistics.median(ts), min(cs)) if cpu else (min(ts), statistics.median(ts))
 
 
 def _downsample(a, f):
@@ -60,12 +64,22 @@ def load_maps(size=None):
 
 
 def speed(peer_counts):
-    from iblkit.lights import (colour_hdri_variance_minimization, kmeans_Cohen2001, median_cut_Debevec2005,
-                               variance_minimization_Viriyothai2009)
+    from iblkit.lights import (colour_hdri_variance_minimization, fibonacci_sphere, irradiance_error,
+                               kmeans_Cohen2001, lights_irradiance, map_irradiance, map_power,
+                               median_cut_Debevec2005, variance_minimization_Viriyothai2009)
     grace = load_maps()["grace"]
     h, w = grace.shape[:2]
-    print(f"Speed on Grace {w}×{h} (float64), best / median of 10 (k-means: of 2)")
-    print(f"{'method':<34} {'N':>5} {'best ms':>10} {'median ms':>10} {'lights':>7}")
+    nrm = fibonacci_sphere(4096)
+    ref = map_irradiance(grace, nrm)
+    total = map_power(grace)
+
+    def quality(lights):
+        return irradiance_error(ref, lights_irradiance(lights, nrm)), float(np.max(np.abs(lights.total_power / total - 1)))
+
+    print(f"Speed on Grace {w}×{h} (float64 in, wall clock), best / median of 10 (k-means: of 2); "
+          f"ε = diffuse irradiance error, 4096 normals")
+    print(f"{'method':<34} {'N':>5} {'best ms':>10} {'median ms':>10} {'CPU ms':>8} {'lights':>7} {'ε':>8} "
+          f"{'power err':>10}")
     rows = {}
     # The time of one cold call too (pixel geometry not cached yet), for the record.
     from iblkit.lights._common import _geometry_cached
@@ -76,9 +90,12 @@ def speed(peer_counts):
     for name, fn, rep in (("median cut (iblkit)", median_cut_Debevec2005, 10),
                           ("variance minimisation (iblkit)", variance_minimization_Viriyothai2009, 10),
                           ("k-means (iblkit)", kmeans_Cohen2001, 2)):
-        best, med = _timeit(fn, grace, 256, repeat=rep)
+        best, med, cpu = _timeit(fn, grace, 256, repeat=rep, cpu=True)
         rows[name] = best
-        print(f"{name:<34} {256:>5} {best * 1e3:>10.1f} {med * 1e3:>10.1f} {len(fn(grace, 256)):>7}")
+        lights = fn(grace, 256)
+        e, pe = quality(lights)
+        print(f"{name:<34} {256:>5} {best * 1e3:>10.1f} {med * 1e3:>10.1f} {cpu * 1e3:>8.1f} {len(lights):>7} "
+              f"{e:>8.4f} {pe:>10.1e}")
     print(f"{'median cut, first call (cold)':<34} {256:>5} {cold * 1e3:>10.1f}")
     for n in peer_counts:
         with warnings.catch_warnings():
@@ -86,14 +103,17 @@ def speed(peer_counts):
             t = time.perf_counter()
             lights = colour_hdri_variance_minimization(grace, n)
             dt = time.perf_counter() - t
-        print(f"{'colour-hdri variance minimisation':<34} {n:>5} {dt * 1e3:>10.1f} {'':>10} {len(lights):>7}")
+        e, pe = quality(lights)
+        print(f"{'colour-hdri variance minimisation':<34} {n:>5} {dt * 1e3:>10.1f} {'':>10} {'':>8} {len(lights):>7} "
+              f"{e:>8.4f} {pe:>10.1e}")
         mc, _ = _timeit(median_cut_Debevec2005, grace, n, repeat=5)
         vm, _ = _timeit(variance_minimization_Viriyothai2009, grace, n, repeat=5)
-        print(f"{'  ratio colour-hdri / median cut':<34} {n:>5} {dt / mc:>10.0f}×")
-        print(f"{'  ratio colour-hdri / variance':<34} {n:>5} {dt / vm:>10.0f}×")
+        print(f"{'  time colour-hdri / median cut':<34} {n:>5} {dt / mc:>10.0f}×")
+        print(f"{'  time colour-hdri / variance':<34} {n:>5} {dt / vm:>10.0f}×")
     ok = rows["median cut (iblkit)"] < 0.050
     print(f"target: median cut 1024×512 → 256 lights < 50 ms: {'met' if ok else 'NOT met'} "
-          f"({rows['median cut (iblkit)'] * 1e3:.1f} ms)")
+          f"({rows['median cut (iblkit)'] * 1e3:.1f} ms wall, best of 10; load average now "
+          f"{__import__('os').getloadavg()[0]:.1f})")
     return ok
 
 
@@ -149,7 +169,7 @@ def render_checks(spp: int):
     lights = median_cut_Debevec2005(grace, 64)
     compare({"camera": cam, "objects": OBJECTS, "environment": _env(grace)},
             {"camera": cam, "objects": OBJECTS, "lights": _lights_for_renderer(lights)},
-            "64 median-cut lights vs full Grace (512²)", spp // 4)
+            "64 median-cut lights vs full Grace 512×256", spp // 4)
     wmap = _window_map(256, 512)
     src, res = extract_sources(wmap, threshold_regions(wmap))
     compare({"camera": cam, "objects": OBJECTS, "environment": _env(wmap)},
@@ -159,8 +179,8 @@ def render_checks(spp: int):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--peer-counts", default="16",
-                    help="N for colour-hdri on the full-size map in the speed table (default 16; 256 takes minutes)")
+    ap.add_argument("--peer-counts", default="256",
+                    help="N for colour-hdri on the full-size map in the speed table (default 256: about 1.5 min)")
     ap.add_argument("--peer-full", action="store_true", help="run colour-hdri on the full-size maps in the accuracy table")
     ap.add_argument("--render", action="store_true", help="run the render checks")
     ap.add_argument("--spp", type=int, default=4096, help="spp of the full-map renders (lights: spp/4)")

@@ -12,7 +12,8 @@
      c. probe_complete found by BSDF sampling only (what a path tracer without environment
         importance sampling does: the chapter's setting),
    at 16, 64, 256 spp; RMSE against a converged explicit-sun reference, relative to the mean.
-   Bar: explicit ≥ 10× lower RMSE than the painted map at 16 spp.
+   Bar: explicit ≥ 10× lower RMSE than the painted map at 16 spp (the chapter's setting, c.;
+   b. is reported alongside).
 3. Cross-check against Cycles (render-xcheck): the full 480×270 frame, block RMSE (4×4),
    median per-pixel error, README patches, the sun disk seen in the mirror / glass sphere
    (their brightest Cycles pixel, rendered alone at 2^20 spp), and, for comparison, Mitsuba's
@@ -110,13 +111,15 @@ def bench_noise(spps=(16, 64, 256), ref_spp=2048, crop=(100, 100, 64, 160)):
            ["spp", "nosun+explicit sun", "painted, env IS", "painted, BSDF only", "IS/explicit",
             "BSDF/explicit"], rows)
     r16 = ratios[spps[0]]
-    print(f"bar (explicit ≥ 10× lower at {spps[0]} spp): vs painted map sampled by BSDF: "
-          f"{'met' if r16[1] >= 10 else 'NOT met'} ({r16[1]:.1f}×); vs painted map with envmap importance "
-          f"sampling: {'met' if r16[0] >= 10 else 'NOT met'} ({r16[0]:.2f}×)")
+    print(f"bar (explicit ≥ 10× lower at {spps[0]} spp) against the chapter's alternative — the sun in the "
+          f"map, found by the randomized indirect (BSDF) rays (§6.2.1): {'met' if r16[1] >= 10 else 'NOT met'} "
+          f"({r16[1]:.1f}×).\nAgainst a painted map that is importance-sampled (Mitsuba's envmap picks the disk's "
+          f"texels in proportion to their power, ignoring cosine and visibility): {r16[0]:.2f}× — the explicit "
+          f"sun is still better, but by far less than 10×; the rest of both errors is the sky's sampling noise.")
     return ratios
 
 
-def _mitsuba_path_directional(spp):
+def _mitsuba_path_directional(spp, seed=3):
     """The render-xcheck scene as a new Mitsuba user builds it: path + directional sun."""
     from iblkit._mitsuba import mitsuba
     from iblkit.render import load_scene
@@ -138,32 +141,36 @@ def _mitsuba_path_directional(spp):
     d["sensor"] = ms.sensors()[0]
     scene2 = mi.load_dict(d)
     path = mi.load_dict({"type": "path", "max_depth": raw["render"]["max_depth"]})
-    return np.array(mi.render(scene2, integrator=path, spp=spp, seed=3))[..., :3]
+    return np.array(mi.render(scene2, integrator=path, spp=spp, seed=seed))[..., :3]
 
 
 def bench_xcheck(spp=1024, disk_spp=1 << 20):
     from iblkit.io import read_image
     from iblkit.render import load_scene, render
-    from iblkit.render.xcheck import compare_binned, luminance
+    from iblkit.render.xcheck import compare_binned, luminance, render_halves, sphere_sun_pixel
     ref = read_image(XCHECK / "cycles_render.exr")
     sigma = read_image(XCHECK / "cycles_render_sigma.exr")
     mask = read_image(XCHECK / "sun_caustic_mask.png", channels=1)[..., 0] > 0.5
     sc = load_scene(XCHECK / "scene.json")
     t = time.perf_counter()
-    ours = render(sc, spp=spp, seed=11, aovs=()).image
+    ours, ours_sigma = render_halves(sc, spp, seeds=(11, 12))
     t_ours = time.perf_counter() - t
     t = time.perf_counter()
-    base = _mitsuba_path_directional(spp)
+    base_a, base_b = _mitsuba_path_directional(spp // 2, 3), _mitsuba_path_directional(spp // 2, 4)
+    base, base_sigma = (base_a + base_b) / 2, np.abs(base_a - base_b) / 2
     t_base = time.perf_counter() - t
     rows = []
-    for name, img, sec in (("iblpath (ours)", ours, t_ours), ("Mitsuba path + directional", base, t_base)):
-        m = compare_binned(img, ref, mask, sigma)
-        rows.append([name, spp, f"{sec:.0f}", f"{m['block_rel_rmse']:.4f}", f"{m['block_rel_rmse_incl_cycles_noisy']:.4f}",
-                     f"{m['cycles_noisy_blocks_fraction'] * 100:.2f} %", f"{m['median_rel'] * 100:.3f} %",
-                     f"{m['p99_rel'] * 100:.2f} %"])
+    for name, img, s_, sec in (("iblpath (ours)", ours, ours_sigma, t_ours),
+                               ("Mitsuba path + directional", base, base_sigma, t_base)):
+        m = compare_binned(img, ref, mask, sigma, ours_sigma=s_)
+        rows.append([name, spp, f"{sec:.0f}", f"{m['block_rel_rmse']:.4f}", f"{m['block_rel_rmse_all']:.4f}",
+                     f"{m['cycles_noisy_blocks_fraction'] * 100:.2f} % + {m['ours_noisy_blocks_fraction'] * 100:.2f} %",
+                     f"{m['noisy_blocks_sum_ratio']:.2f}", f"{m['median_rel'] * 100:.3f} %",
+                     f"{m['p99_rel'] * 100:.2f} %", f"{m['caustic_mask_sum_ratio']:.3f}"])
     _table("render-xcheck vs Cycles 4096 spp (outside sun_caustic_mask); bars: block ≤ 0.02, median ≤ 1 %",
-           ["renderer", "spp", "s", "block rel RMSE (4×4)", "…incl. Cycles-noisy blocks", "Cycles-noisy blocks",
-            "median |ΔY|/Y", "p99"], rows)
+           ["renderer", "spp", "s", "block rel RMSE (4×4)", "…incl. firefly blocks",
+            "firefly blocks (Cycles + own σ > 5 %)", "their sum ratio", "median |ΔY|/Y", "p99",
+            "caustic-mask sum ratio"], rows)
     patches = {"ground front-left": ((235, 265), (20, 110)), "ground front-right": ((235, 265), (370, 460)),
                "ground mid-right": ((170, 200), (380, 460)), "diffuse sphere": ((135, 157), (137, 159)),
                "Suzanne": ((185, 205), (228, 252)), "red box": ((95, 125), (80, 110)),
@@ -174,15 +181,24 @@ def bench_xcheck(spp=1024, disk_spp=1 << 20):
         prow.append([k] + [f"{x:.4f}" for x in r])
     _table("Patch mean ratio ours / Cycles", ["patch", "R", "G", "B"], prow)
     drows = []
-    for name, (r, c) in (("mirror sphere", (122, 234)), ("glass sphere", (136, 317))):
-        vals = [luminance(render(sc, spp=disk_spp, seed=s, aovs=(), crop=(r, c, 1, 1)).image[0, 0]) for s in (1, 2)]
-        v = float(np.mean(vals))
+    raw = _raw()
+    sun = raw["sun"]
+    spheres = {"mirror sphere": ((122, 234), (-0.15, 0.3, -0.6), "mirror", disk_spp, 4),
+               "glass sphere": ((136, 317), (0.75, 0.3, 0.2), "glass", 2 * disk_spp, 4)}
+    for name, ((r, c), centre, kind, n_spp, n_seeds) in spheres.items():
+        vals = [float(luminance(render(sc, spp=n_spp, seed=s, aovs=(), crop=(r, c, 1, 1)).image[0, 0]))
+                for s in range(1, n_seeds + 1)]
+        v, err = float(np.mean(vals)), float(np.std(vals) / np.sqrt(n_seeds))
+        ana = float(luminance(sphere_sun_pixel((r, c), centre, 0.3, sun["direction"], sun["diameter_deg"],
+                                               sun["radiance"], kind, n=1 << 21)))
         yc = float(luminance(ref[r, c]))
         sc_rel = float(luminance(sigma[r, c]) / yc)
-        drows.append([name, f"({r}, {c})", f"{v:.1f} ± {abs(vals[0] - vals[1]) / 2:.1f}", f"{yc:.1f}",
-                      f"{sc_rel * 100:.0f} %", f"{v / yc:.3f}", f"{luminance(base[r, c]):.2f}"])
-    _table(f"Sun disk seen in the spheres: the pixel holding it (luminance), ours at 2×{disk_spp} spp",
-           ["sphere", "pixel", "ours", "Cycles", "Cycles σ (sigma map)", "ours/Cycles",
+        drows.append([name, f"({r}, {c})", f"{v:.1f} ± {err:.1f}", f"{ana:.1f}", f"{yc:.1f} ± {sc_rel * yc:.1f}",
+                      f"{v / ana:.3f}", f"{v / yc:.3f}", f"{luminance(base[r, c]):.2f}"])
+    _table(f"Sun disk seen in the spheres: luminance of the pixel holding it; ours = mean of 4 renders "
+           f"of {disk_spp}–{2 * disk_spp} spp; analytic = numpy ray trace of an exact sphere "
+           "(iblkit.render.xcheck.sphere_sun_pixel, 2M rays); Cycles ± its sigma map",
+           ["sphere", "pixel", "ours", "analytic", "Cycles", "ours/analytic", "ours/Cycles",
             "path+directional"], drows)
     return rows
 

@@ -133,3 +133,32 @@ def test_cli_calibrate(tmp_path, capsys):
     assert np.allclose(json.loads(cal.read_text())["lens_ratio"], [1.42, 1.40, 1.38], rtol=1e-5)
     rc = main(["calibrate", "mirror", str(tmp_path / "ref.exr"), "--direct", "0,0,5,5", "--reflected", "30,0,5,5"])
     assert rc == 2 and "outside" in capsys.readouterr().err
+
+
+def test_cli_debevec_with_response_files_and_align(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    from scipy.ndimage import gaussian_filter
+    g = gaussian_filter(rng.random((96, 128)), 6)
+    g = (g - g.min()) / (g.max() - g.min())
+    X = np.exp(8 * g - 4)[..., None] * np.array([1.0, 0.8, 0.6])  # e^-4 … e^4
+    times = [1.0, 1 / 4, 1 / 16, 1 / 64]
+    paths = []
+    for k, t in enumerate(times):
+        v = np.clip((X * t / (X * t + 1)) ** (1 / 2.2), 0, 1).astype(np.float32)
+        write_image(tmp_path / f"j{k}.png", v)
+        paths.append(str(tmp_path / f"j{k}.png"))
+    rc = main(["assemble", *paths, "--times", "1,1/4,1/16,1/64", "--out", str(tmp_path / "o.hdr"), "--align",
+               "--save-response", str(tmp_path / "r.json"), "--plot-response", str(tmp_path / "r.png"), "--json"])
+    s = json.loads(capsys.readouterr().out)
+    assert rc == 0 and s["method"] == "debevec1997"
+    assert np.abs(np.array(s["offsets"])).max() <= 1  # a registered stack: MTB finds ≤ 1 px (clipped frames)
+    assert (tmp_path / "r.json").exists() and (tmp_path / "r.png").exists() and (tmp_path / "o.hdr").exists()
+    rc = main(["assemble", *paths, "--times", "1,1/4,1/16,1/64", "--out", str(tmp_path / "o2.exr"),
+               "--response", str(tmp_path / "r.json"), "--align", "--quiet"])
+    assert rc == 0
+    a, b = load_image(tmp_path / "o.hdr").pixels, load_image(tmp_path / "o2.exr").pixels
+    assert np.allclose(a, b, rtol=1 / 128)  # same response and offsets; RGBE vs float storage
+    # a linear response asked of 8-bit frames, and a response file for other data, are refused
+    assert main(["assemble", *paths, "--times", "1,1/4,1/16,1/64", "--out", str(tmp_path / "o3.exr"),
+                 "--response", "linear"]) == 2
+    assert not (tmp_path / "o3.exr").exists()

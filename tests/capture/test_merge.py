@@ -23,17 +23,19 @@ def test_weights_vanish_at_black_and_saturation():
     assert weight_linear_noise(4000.0, 0.04, 0.04, 65535.0) > weight_linear_noise(1000.0, 0.01, 0.04, 65535.0)
 
 
-def test_linear_merge_recovers_radiance_at_the_noise_limit(scene):
+@pytest.mark.parametrize("weights", ["shot", "variance"])
+def test_linear_merge_recovers_radiance_at_the_noise_limit(scene, weights):
     frames = sensor_stack(scene, TIMES)
-    res = merge_linear(frames_from_arrays(frames, TIMES), gain=0.6, read_noise=2.0)
+    res = merge_linear(frames_from_arrays(frames, TIMES), gain=0.6, read_noise=2.0, weights=weights)
     rec = ~res.never_recorded
     # the expected per-pixel noise of an optimal estimate: shot + read noise over all usable frames
     t = np.array(TIMES)
     usable = (scene[..., None] * t) < 60000
     ok = rec[..., None] & (scene * t[-1] > 200)  # above the dark end; every pixel has a usable frame
-    sig = np.sqrt(scene / (0.6 * (t * usable).sum(-1)) + 4.0 / np.maximum(((t * t) * usable).sum(-1), 1e-30)) / scene
+    tt, t2 = np.maximum((t * usable).sum(-1), 1e-30), np.maximum((t * t * usable).sum(-1), 1e-30)
+    sig = np.sqrt(scene / (0.6 * tt) + 4.0 / t2) / scene
     rel = res.radiance / scene - 1
-    assert abs(np.median(rel[ok])) < 0.005  # unbiased
+    assert abs(np.median(rel[ok])) < 0.002  # unbiased: weights do not follow the sample's own noise
     assert np.median(np.abs(rel[ok]) / sig[ok]) < 0.8  # Gaussian |N(0,1)| has median 0.674
 
 
@@ -64,7 +66,21 @@ def test_saturation_level_is_read_from_the_data():
     assert sat[1] == 4095 and sat[0] == 65535 and sat[2] == 65535
 
 
-def test_streaming_peak_memory_below_four_float_images():
+def test_variance_weights_help_where_read_noise_matters():
+    # a dim scene: a few DN in the short frames, where read noise (8 DN here) dominates
+    rng = np.random.default_rng(1)
+    L = rng.uniform(200, 2000, size=(120, 160, 3))
+    times = [1 / 10, 1 / 100]
+    frames = sensor_stack(L, times, read_noise=8.0, seed=4)
+    err = {}
+    for wts in ("shot", "variance"):
+        r = merge_linear(frames_from_arrays(frames, times), gain=0.6, read_noise=8.0, weights=wts).radiance
+        err[wts] = np.sqrt(np.mean((r / L - 1) ** 2))
+    assert err["variance"] < err["shot"]
+
+
+@pytest.mark.parametrize("weights", ["shot", "variance"])
+def test_streaming_peak_memory_below_four_float_images(weights):
     # big enough that the fixed cost (2**16-entry tables) does not count, small enough to be quick
     rng = np.random.default_rng(0)
     shape = (1000, 1500, 3)
@@ -75,7 +91,7 @@ def test_streaming_peak_memory_below_four_float_images():
     out_bytes = shape[0] * shape[1] * 3 * 4
     tracemalloc.start()
     tracemalloc.reset_peak()
-    res = merge_linear(infos)
+    res = merge_linear(infos, weights=weights)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert res.radiance.dtype == np.float32

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from iblkit import IblkitError
-from iblkit.capture import (Response, apply_calibration, assemble_hdr, calibration_scale, debevec1997_response,
+from iblkit.capture import (apply_calibration, assemble_hdr, calibration_scale, debevec1997_response,
                             frames_from_arrays, lens_transmission_ratio, load_calibration, load_response,
                             mirror_reflectivity, plot_response, robertson2003_response, sample_reflectance,
                             sample_stack, save_calibration, save_response, ward2003_align_stack,

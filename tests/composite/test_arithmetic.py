@@ -139,7 +139,7 @@ def test_ground_mesh_is_the_pixel_footprints():
 def test_ground_patch_radius_and_extent():
     c, r = default_ground_extent([(np.array([-0.5, 0, -0.5]), np.array([0.5, 1.0, 0.5]))], [0, 0, 0], [0, 1, 0],
                                  sun_direction=[0.0, 0.2, 1.0])
-    # bounding radius √3/2·... = 0.866; shadow reach 1/tan(11.3°) = 5 m → 1.5·5 + 0.866
+    # bounding radius √3/2 = 0.866; shadow reach 1/tan(11.3°) = 5 m → 1.5·5 + 0.866 (> 4 r)
     assert np.allclose(c, [0, 0, 0]) and r == pytest.approx(1.5 * 5.0 + np.sqrt(3) / 2, rel=1e-3)
     m = planar_surface_mesh(CAM, ground(radius=2.0))
     assert np.linalg.norm(m.vertices[:, [0, 2]], axis=1).max() <= 2.0 + 1e-9

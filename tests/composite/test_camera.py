@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 import pytest
@@ -176,3 +175,24 @@ def test_camera_dict_errors():
                      ({**good, "pixel_filter": "gaussian"}, "box")]:
         with pytest.raises(IblkitError, match=msg):
             camera_from_dict(bad)
+
+
+def test_vanishing_file(tmp_path):
+    import json
+    from iblkit.composite import camera_from_vanishing_file
+
+    def seg(p, q):
+        (a, b), _ = TRUE.project(np.asarray([p, q], float))
+        return [a.tolist(), b.tolist()]
+    (o,), _ = TRUE.project(np.asarray([[0, 0, 0.0]]))
+    (l,), _ = TRUE.project(np.asarray([[0, 0, 1.0]]))
+    v = {"lines_a": [seg((-1, 0, 0), (1, 0, 0)), seg((-1, 0, -2), (1, 0, -2))], "axis_a": "x",
+         "lines_b": [seg((-1, 0, -2), (-1, 0, 1)), seg((1.5, 0, -2), (1.5, 0, 1))], "axis_b": "z",
+         "origin_px": o.tolist(), "length_point_px": l.tolist(), "length_m": 1.0, "length_axis": "z"}
+    f = tmp_path / "vp.json"
+    f.write_text(json.dumps(v))
+    cam = camera_from_vanishing_file(f, 640, 360)
+    assert rotation_error_deg(cam, TRUE) < 1e-6 and np.allclose(cam.position, TRUE.position, atol=1e-6)
+    f.write_text(json.dumps({**v, "lenght_m": 1}))
+    with pytest.raises(IblkitError, match="unknown key"):
+        camera_from_vanishing_file(f, 640, 360)

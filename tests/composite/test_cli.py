@@ -197,3 +197,41 @@ def test_radiance_billboard_shows_the_plate(inputs):
     rel = np.abs(r.composite[bill] / r.plate[bill] - 1)
     print(f"\nbillboard: {bill.sum()} pixels, max relative difference to the plate {rel.max():.1e}")
     assert rel.max() < 1e-5
+
+
+def test_glass_sphere_primitive(inputs):
+    """A glass sphere given as a renderer primitive: placement checks read it, the composite refracts
+    the (recovered) ground: its pixels differ from the plate and have the brightness of the ground."""
+    from iblkit.composite import composite_scene, scene_from_dict
+    d, shoot, scene, light = inputs
+    cam = {**scene["camera"], "width": 80, "height": 45}
+    glass = {"name": "glass", "sphere": {"center": [0.0, 0.3, 0.6], "radius": 0.3},
+             "material": {"type": "glass", "ior": 1.5}}
+    sd = {"plate": "plate.exr", "sun": "sun.json", "camera": cam, "ground_plane": scene["ground_plane"],
+          "environment": {"file": "probe_nosun.exr", "mapping": "mirrorball"}, "objects": [glass],
+          "render": {"max_depth": 8}}
+    r = composite_scene(scene_from_dict(sd, base=d), None, spp=32)
+    m = r.object_mask > 0.99
+    assert m.sum() > 20
+    assert np.median(np.abs(r.composite[m] / r.plate[m] - 1)) > 0.02
+    # mostly the ground seen through it: within a factor 2 of the ground's brightness around it
+    ratio = np.median(r.composite[m].mean(-1)) / np.median(r.plate[r.coverage > 0].mean(-1))
+    print(f"\nglass sphere: {m.sum()} pixels, median brightness / ground's = {ratio:.2f}")
+    assert 0.3 < ratio < 2.0
+    sunk = {**glass, "sphere": {"center": [0.0, 0.2, 0.6], "radius": 0.3}}
+    from iblkit.errors import IblkitError
+    with pytest.raises(IblkitError, match="below the ground"):
+        composite_scene(scene_from_dict({**sd, "objects": [sunk]}, base=d), None, spp=4)
+
+
+def test_deterministic(inputs):
+    """Same seed, same composite (bit for bit); another seed, other samples."""
+    from iblkit.composite import composite_scene_file
+    d, shoot, scene, _ = inputs
+    f = write_toml(d / "det.toml", shoot, scene)
+    a = composite_scene_file(f, None, spp=4, figure=False)
+    b = composite_scene_file(f, None, spp=4, figure=False)
+    assert np.array_equal(a.composite, b.composite) and np.array_equal(a.albedo, b.albedo)
+    f.write_text(f.read_text().replace("max_depth = 6", "max_depth = 6\nseed = 5"))
+    c = composite_scene_file(f, None, spp=4, figure=False)
+    assert not np.array_equal(a.composite, c.composite)

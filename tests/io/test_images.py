@@ -73,3 +73,86 @@ def test_shared_exrs_read(shared_data):
         assert img.pixels.ndim == 3 and np.isfinite(img.pixels).all()
     assert load_image(shared_data / "real" / "openexr_StageEnvLatLong.exr").envmap == "latlong"
     assert load_image(shared_data / "real" / "openexr_StageEnvCube.exr").envmap == "cube"
+
+
+def test_pfm_is_bottom_to_top_as_the_format_says(tmp_path):
+    # an independent PFM, written by hand after the spec: first stored scanline = bottom row
+    a = np.arange(2 * 3 * 3, dtype=np.float32).reshape(2, 3, 3)
+    (tmp_path / "m.pfm").write_bytes(b"PF\n3 2\n-1.0\n" + a[::-1].astype("<f4").tobytes())
+    assert np.array_equal(read_image(tmp_path / "m.pfm"), a)
+    big = b"PF\n3 2\n1.0\n" + a[::-1].astype(">f4").tobytes()  # positive scale: big-endian
+    (tmp_path / "b.pfm").write_bytes(big)
+    assert np.array_equal(read_image(tmp_path / "b.pfm"), a)
+    (tmp_path / "t.pfm").write_bytes(big[:-5])
+    with pytest.raises(IblkitError, match="truncated"):
+        read_image(tmp_path / "t.pfm")
+
+
+def test_rgbe_matches_openimageio_and_x_major_orientation(tmp_path):
+    import OpenImageIO as oiio
+    rng = np.random.default_rng(4)
+    a = rng.random((6, 10, 3)).astype(np.float32) * 5
+    write_rgbe(tmp_path / "a.hdr", a)
+    inp = oiio.ImageInput.open(str(tmp_path / "a.hdr"))
+    ref = inp.read_image("float")
+    inp.close()
+    ours, _ = read_rgbe(tmp_path / "a.hdr")
+    # OpenImageIO decodes m·2^(e−136), Radiance (and we) (m + ½)·2^(e−136): half a mantissa step apart
+    assert np.all(np.abs(ours - ref) <= ours.max(axis=2, keepdims=True) / 256 + 1e-7)
+    # "-X W +Y H": scanlines are columns from right to left, each bottom to top
+    from iblkit.io.rgbe import float_to_rgbe
+    cols = float_to_rgbe(a)[:, ::-1][::-1].transpose(1, 0, 2)  # (W, H, 4): col from right, rows bottom-up
+    data = b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-X 10 +Y 6\n" + np.ascontiguousarray(cols).tobytes()
+    (tmp_path / "x.hdr").write_bytes(data)
+    x, meta = read_rgbe(tmp_path / "x.hdr")
+    assert meta["orientation"] == "-X +Y" and np.array_equal(x, ours)
+
+
+def test_envmap_attribute_round_trip(tmp_path):
+    a = np.ones((8, 16, 3), np.float32)
+    write_image(tmp_path / "ll.exr", a, metadata={"envmap": "latlong"})
+    assert load_image(tmp_path / "ll.exr").envmap == "latlong"
+    write_image(tmp_path / "plain.exr", a)
+    assert load_image(tmp_path / "plain.exr").envmap is None
+    with pytest.raises(IblkitError):
+        write_image(tmp_path / "bad.exr", a, metadata={"envmap": "sphere"})
+
+
+def test_native_codes_and_header(tmp_path):
+    from iblkit.io import read_header
+    a = np.linspace(0, 1, 4 * 5 * 3, dtype=np.float32).reshape(4, 5, 3)
+    write_image(tmp_path / "x.tif", a)
+    write_image(tmp_path / "x.png", a)
+    t = load_image(tmp_path / "x.tif", native=True)
+    p = load_image(tmp_path / "x.png", native=True)
+    assert t.pixels.dtype == np.uint16 and np.array_equal(t.pixels, np.round(a * 65535).astype(np.uint16))
+    assert p.pixels.dtype == np.uint8 and np.array_equal(p.pixels, np.round(a * 255).astype(np.uint8))
+    h = read_header(tmp_path / "x.tif")
+    assert (h.width, h.height, h.channels, h.bits, h.is_float) == (5, 4, 3, 16, False)
+
+
+def test_exr_compressions_and_half(tmp_path):
+    rng = np.random.default_rng(7)
+    a = rng.random((16, 24, 3)).astype(np.float32) * 100
+    for comp in ["none", "zip", "piz", "dwab", "rle"]:
+        write_image(tmp_path / f"{comp}.exr", a, compression=comp)
+        b = read_image(tmp_path / f"{comp}.exr")
+        tol = 0.05 if comp == "dwab" else 0  # DWAB is lossy
+        assert np.max(np.abs(b - a) / np.maximum(a, 1)) <= tol, comp
+    write_image(tmp_path / "h.exr", a, half=True)
+    assert np.allclose(read_image(tmp_path / "h.exr"), a, rtol=1e-3)
+
+
+def test_tiff_and_png_bit_depths(tmp_path):
+    rng = np.random.default_rng(9)
+    a = rng.random((6, 7, 3)).astype(np.float32)
+    write_image(tmp_path / "f.tif", a * 1000, bits=32)  # float TIFF keeps HDR values
+    f = load_image(tmp_path / "f.tif")
+    assert f.is_float and f.bits == 32 and np.array_equal(f.pixels, a * 1000)
+    write_image(tmp_path / "b.tif", a, bits=8)
+    assert load_image(tmp_path / "b.tif").bits == 8
+    write_image(tmp_path / "p.png", a, bits=16)
+    p = load_image(tmp_path / "p.png")
+    assert p.bits == 16 and np.allclose(p.pixels, np.round(a * 65535))
+    with pytest.raises(IblkitError, match="cannot hold"):
+        write_image(tmp_path / "j.jpg", a, bits=16)

@@ -4,6 +4,7 @@ The maps are 256×128 here (bench/lights.py runs the full-size maps and
 colour-hdri at N = 256 too); colour-hdri's variance minimisation runs on the
 same inputs at N = 16 and 64 (its pure-Python cut search is slow).
 """
+import numpy as np
 import pytest
 
 from iblkit.lights import METHODS, accuracy_table, colour_hdri_variance_minimization, format_table
@@ -23,8 +24,12 @@ def table(small_real_maps):
                                    peer=False)
     rows = rows + peer_rows
     rows.sort(key=lambda r: (r["map"], r["N"]))
-    print("\n" + format_table(rows))
     return rows
+
+
+def test_print_table(table, capsys):
+    with capsys.disabled():
+        print("\n" + format_table(table))
 
 
 def test_energy_to_a_thousandth(table):
@@ -50,3 +55,40 @@ def test_at_least_as_good_as_colour_hdri(table):
     for r in table:
         if r["method"] in METHODS and (r["map"], r["N"]) in peer:
             assert r["error"] <= peer[(r["map"], r["N"])], r
+
+
+def test_sources_on_real_maps(small_real_maps):
+    # The default threshold (20 × mean luminance) on the real maps: area lights + residual hold the power.
+    from iblkit.lights import extract_sources, map_power, threshold_regions
+    for a in small_real_maps.values():
+        lab = threshold_regions(a)
+        lights, res = extract_sources(a, lab)
+        assert len(lights) >= 1 and lights.illum.all()
+        assert np.allclose(map_power(res) + lights.total_power, map_power(a), rtol=1e-9)
+        # The sources are concentrated: a small part of the sphere with a large part of the power.
+        assert lights.solid_angles.sum() < 0.05 * 4 * np.pi
+        assert (lights.total_power / map_power(a)).min() > 0.1
+
+
+def test_stage_cube_and_latlong_give_the_same_lights(shared_data):
+    # The OpenEXR cube and lat-long Stage maps are one environment in two formats: after
+    # resampling each into iblkit's lat-long, the lights made from them agree.
+    from iblkit.io import load_image
+    from iblkit.lights import (extract_sources, fibonacci_sphere, irradiance_error, lights_irradiance, map_power,
+                               median_cut_Debevec2005, threshold_regions)
+    from iblkit.probe import detect_format, resample
+    maps = []
+    for f in ("openexr_StageEnvCube.exr", "openexr_StageEnvLatLong.exr"):
+        img = load_image(shared_data / "real" / f)
+        m = detect_format(img)
+        maps.append(resample(img.pixels[:, :, :3], m.fmt, "latlong", size=(128, 256), src_convention=m.convention,
+                             dst_convention="iblkit", supersample=3).astype(np.float64))
+    assert np.allclose(map_power(maps[0]), map_power(maps[1]), rtol=1e-2)
+    # 64 lights from the cube light like 64 lights from the lat-long (measured: 0.6 % apart).
+    nrm = fibonacci_sphere(512)
+    a, b = (median_cut_Debevec2005(x, 64) for x in maps)
+    assert irradiance_error(lights_irradiance(b, nrm), lights_irradiance(a, nrm)) < 0.015
+    # The brightest concentrated source (the stage lamp) is found at the same place with the same power.
+    (sa, _), (sb, _) = (extract_sources(x, threshold_regions(x)) for x in maps)
+    assert np.degrees(np.arccos(np.clip(sa.directions[0] @ sb.directions[0], -1, 1))) < 1.0
+    assert np.allclose(sa.power[0], sb.power[0], rtol=0.02)

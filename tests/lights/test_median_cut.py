@@ -110,3 +110,15 @@ def test_bad_maps():
         median_cut_Debevec2005(a, 4)
     with pytest.raises(IblkitError, match="integer"):
         median_cut_Debevec2005(np.ones((8, 16, 3)), 2.5)
+
+
+def test_rectangle_integrals_match_the_label_integrals(sky):
+    # The fast path (cell sums of the rectangles' grid) against plain per-pixel sums over the labels.
+    from iblkit.lights import lights_from_labels
+    for n in (1, 6, 100):
+        fast = median_cut_Debevec2005(sky, n)
+        slow = lights_from_labels(sky.astype(np.float64), fast.labels, n, method="check")
+        assert np.allclose(fast.power, slow.power, rtol=1e-12, atol=1e-15)
+        assert np.allclose(fast.solid_angles, slow.solid_angles, rtol=1e-9)
+        assert np.allclose(fast.directions, slow.directions, atol=1e-12)
+        assert np.array_equal(fast.pixels, slow.pixels)

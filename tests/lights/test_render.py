@@ -36,11 +36,15 @@ def _lights_for_renderer(lights):
 
 
 def _stats(a, a2, b, b2, name):
+    """(relative RMSE of b vs a, its expected value from noise alone, mean ratio b/a, σ of that ratio)."""
     m = a.aovs["mask." + name] > 0.999
     ref = np.sqrt(np.mean(a.image[m] ** 2))
     rel = lambda x, y: float(np.sqrt(np.mean((x[m] - y[m]) ** 2)) / ref)  # noqa: E731
     noise = np.hypot(rel(a.image, a2.image), rel(b.image, b2.image)) / np.sqrt(2)
-    return rel(b.image, a.image), noise, float(b.image[m].mean() / a.image[m].mean())
+    # σ of a mean over the mask from the per-pixel variances, (x − x₂)²/2, pixels independent.
+    sig = lambda x, y: float(np.sqrt(np.sum((x[m] - y[m]) ** 2) / 2) / m.sum() / x[m].mean())  # noqa: E731
+    return (rel(b.image, a.image), noise, float(b.image[m].mean() / a.image[m].mean()),
+            float(np.hypot(sig(a.image, a2.image), sig(b.image, b2.image))))
 
 
 def test_lights_json_file_is_accepted(tmp_path, sky):
@@ -55,21 +59,22 @@ def test_lights_json_file_is_accepted(tmp_path, sky):
         raise
 
 
-def test_median_cut_64_vs_full_map(small_real_maps):
+def test_median_cut_64_vs_full_map(small_real_maps, capsys):
     grace = small_real_maps["grace"]
     lights = median_cut_Debevec2005(grace, 64)
     full = {"camera": CAMERA, "objects": OBJECTS, "environment": _env(grace)}
     lit = {"camera": CAMERA, "objects": OBJECTS, "lights": _lights_for_renderer(lights)}
-    a, a2 = (render_mod.render(full, spp=1024, seed=s) for s in (1, 2))
-    b, b2 = (render_mod.render(lit, spp=256, seed=s) for s in (1, 2))
-    print()
+    a, a2 = (render_mod.render(full, spp=2048, seed=s) for s in (1, 2))
+    b, b2 = (render_mod.render(lit, spp=512, seed=s) for s in (1, 2))
     for name in ("diffuse", "plastic"):
-        err, noise, ratio = _stats(a, a2, b, b2, name)
-        print(f"64 median-cut lights vs full Grace map, {name}: relative RMSE {err:.3f} "
-              f"(noise {noise:.3f}), mean ratio {ratio:.3f}")
-        # Diffuse shading by 64 lights is within a few percent of the full map (the
-        # irradiance error is 1 %): the mean agrees to 2 %, the RMSE is noise + a few %.
-        assert abs(ratio - 1) < 0.02
+        err, noise, ratio, sig = _stats(a, a2, b, b2, name)
+        with capsys.disabled():
+            print(f"64 median-cut lights vs full Grace map, {name}: relative RMSE {err:.3f} "
+                  f"(noise {noise:.3f}), mean ratio {ratio:.4f} ± {sig:.4f}")
+        # 64 lights shade within a few percent of the full map (their irradiance error is 1 %;
+        # glossy highlights of discrete lights differ more): the mean agrees to 1.5 % beyond
+        # noise, the RMSE is noise plus a few percent.
+        assert abs(ratio - 1) < 0.015 + 4 * sig
         assert err < noise + 0.05
 
 
@@ -82,7 +87,7 @@ def _window_map(h=128, w=256):
     return sky.astype(np.float32)
 
 
-def test_sources_plus_residual_equal_full_map():
+def test_sources_plus_residual_equal_full_map(capsys):
     a_map = _window_map()
     lab = threshold_regions(a_map)
     assert lab.max() == 3
@@ -90,12 +95,13 @@ def test_sources_plus_residual_equal_full_map():
     full = {"camera": CAMERA, "objects": OBJECTS, "environment": _env(a_map)}
     split = {"camera": CAMERA, "objects": OBJECTS, "lights": _lights_for_renderer(src),
              "environment": _env(residual)}
-    a, a2 = (render_mod.render(full, spp=1024, seed=s) for s in (1, 2))
-    b, b2 = (render_mod.render(split, spp=256, seed=s) for s in (1, 2))
-    print()
+    a, a2 = (render_mod.render(full, spp=2048, seed=s) for s in (1, 2))
+    b, b2 = (render_mod.render(split, spp=512, seed=s) for s in (1, 2))
     for name in ("diffuse", "plastic"):
-        err, noise, ratio = _stats(a, a2, b, b2, name)
-        print(f"residual map + {len(src)} area lights vs full map, {name}: relative RMSE {err:.3f} "
-              f"(expected from noise {noise:.3f}), mean ratio {ratio:.4f}")
+        err, noise, ratio, sig = _stats(a, a2, b, b2, name)
+        with capsys.disabled():
+            print(f"residual map + {len(src)} area lights vs full map, {name}: relative RMSE {err:.3f} "
+                  f"(expected from noise {noise:.3f}), mean ratio {ratio:.4f} ± {sig:.4f}")
+        # Equal to noise: no error beyond what two independent renders show, mean within 4σ.
         assert err < 1.3 * noise
-        assert abs(ratio - 1) < 0.01
+        assert abs(ratio - 1) < 4 * sig + 1e-3

@@ -277,6 +277,7 @@ def test_cli_renders_with_json_summary(tmp_path):
     info = json.loads(r.stdout)
     assert info["spp"] == 4 and out.exists() and (tmp_path / "o.albedo.exr").exists()
     assert (tmp_path / "o.mask.s.exr").exists() and (tmp_path / "o.png").exists()
+    assert (tmp_path / "o.index.exr").exists()
 
 
 def test_opencv_camera_projects_points_where_K_says(helpers):
@@ -353,3 +354,49 @@ def test_blender_mapping_reproduces_cycles_lookup(xcheck):
             (L(r0 + 1, c0) * (1 - fc) + L(r0 + 1, c0 + 1) * fc) * fr)
     rel = np.abs(got - want) / np.maximum(want, 1e-3)
     assert np.median(rel) < 1e-5 and np.percentile(rel, 99.9) < 1e-3, (np.median(rel), rel.max())
+
+
+def test_probe_formats_light_alike():
+    # one environment as lat-long, mirror ball and cube (iblkit.probe.resample): same shading
+    from iblkit import probe
+    d = probe.latlong_directions(64, 128)
+    ll = (1 + 0.5 * d[..., 0:1] + 0.3 * d[..., 1:2] * np.array([1, 0.5, 0.2])).astype(np.float32)
+    cam = {"position": [0, 0, 3], "look_at": [0, 0, 0], "width": 8, "height": 8, "vfov_deg": 30}
+    obj = [{"name": "s", "sphere": {"center": [0, 0, 0], "radius": 0.5},
+            "material": {"type": "diffuse", "reflectance": 0.8}}]
+    imgs = [render({"camera": cam, "environment": {"file": env, "mapping": m}, "objects": obj}, spp=64, seed=1,
+                   aovs=()).image
+            for env, m in ((ll, "iblkit"), (probe.resample(ll, "latlong", "mirrorball", size=128), "mirrorball"),
+                           (probe.resample(ll, "latlong", "cube", size=64), "cube"))]
+    for im in imgs[1:]:
+        np.testing.assert_allclose(im.mean((0, 1)), imgs[0].mean((0, 1)), rtol=2e-3)
+    # and rotation_deg turns the probe: +X light at 90° about +Y comes from −Z
+    hot = np.zeros((32, 64, 3), np.float32)
+    hot[..., :] = np.maximum(probe.latlong_directions(32, 64)[..., 0:1], 0) ** 8
+    cam2 = {"position": [0, 0, 0], "look_at": [0, 0, -1], "width": 1, "height": 1, "vfov_deg": 1}
+    seen = render({"camera": cam2, "environment": {"file": hot, "mapping": "iblkit", "rotation_deg": 90}},
+                  spp=4, aovs=()).image
+    assert seen.mean() > 0.9
+
+
+def test_lights_json_written_by_the_lights_stage(tmp_path):
+    # median cut (iblkit.lights) of a smooth map → lights.json → the renderer: a white diffuse
+    # sphere lit by 64 disks matches the sphere lit by the map itself to the light set's accuracy
+    lights = pytest.importorskip("iblkit.lights")
+    from iblkit import probe
+    d = probe.latlong_directions(32, 64)
+    env = (0.5 + 0.4 * np.maximum(d[..., 1:2], 0) + 0.3 * np.maximum(d[..., 0:1], 0) * [1, 0.6, 0.3]).astype(
+        np.float32)
+    ls = lights.median_cut_Debevec2005(env, 64)
+    lights.export_lights(tmp_path, ls)
+    cam = {"position": [0, 0, 3], "look_at": [0, 0, 0], "width": 6, "height": 6, "vfov_deg": 12}
+    obj = [{"name": "s", "sphere": {"center": [0, 0, 0], "radius": 0.3},
+            "material": {"type": "diffuse", "reflectance": 1.0}}]
+    by_map = render({"camera": cam, "environment": {"file": env}, "objects": obj}, spp=256, aovs=("mask",))
+    by_lights = render({"camera": cam, "lights": str(tmp_path / "lights.json"), "objects": obj}, spp=1024,
+                       aovs=()).image
+    on = by_map.aovs["mask.s"] == 1.0
+    assert on.sum() >= 16
+    # one NEE sample per vertex picks one of the 64 disks ∝ power: per-pixel noise ≈ 3 %
+    assert abs(by_lights[on].mean() / by_map.image[on].mean() - 1) < 0.02
+    np.testing.assert_allclose(by_lights[on] / by_map.image[on], 1.0, atol=0.12)

@@ -17,16 +17,16 @@ SUN_DEV = "synthetic/sun-dev"
 
 
 def analytic_case(diameter=0.53, n=256, m=128, sun=(5.0e4, 4.6e4, 4.0e4), env=(1.0, 0.9, 1.2),
-                  direction=(0.45, 0.6, 0.66), clip=50.0):
-    """A constant environment plus a disk sun, clipped where it covers > 0.2 % of a pixel, and the exact
-    white sphere (D_complete) it makes."""
+                  direction=(0.45, 0.6, 0.66), clip=50.0, saturates_above=2e-3):
+    """A constant environment plus a disk sun, clipped where it covers more than ``saturates_above`` of
+    a pixel (recorded, partly covered, below), and the exact white sphere (D_complete) it makes."""
     s = np.asarray(direction, float)
     s /= np.linalg.norm(s)
     sun = np.asarray(sun, float) * (0.53 / diameter) ** 2   # keep the sun's irradiance similar
     env = np.asarray(env, float)
     cov = sun_disk_coverage(s, diameter, n)
     probe = (env + cov[..., None] * sun).astype(np.float32)
-    never = cov > 2e-3
+    never = cov > saturates_above
     probe[never] = clip * env                               # what an assembly reports for clipped pixels
     nrm, _ = diffuse_sphere_normals(m)
     lit = np.stack([sun_diffuse_sphere(nrm, s, diameter, radiance=L, rings=64, azimuths=128) for L in sun], -1)
@@ -34,9 +34,10 @@ def analytic_case(diameter=0.53, n=256, m=128, sun=(5.0e4, 4.6e4, 4.0e4), env=(1
     return probe, never, gray, s, sun
 
 
-@pytest.mark.parametrize("diameter", [0.53, 3.0])
-def test_analytic_constant_environment_and_disk_sun(diameter):
-    probe, never, gray, s, sun = analytic_case(diameter)
+@pytest.mark.parametrize("diameter, saturates_above", [(0.53, 2e-3), (3.0, 2e-3), (4.0, 0.6)])
+def test_analytic_constant_environment_and_disk_sun(diameter, saturates_above):
+    # (4°, 0.6): a large dim sun whose edge pixels were recorded, only its core clipped
+    probe, never, gray, s, sun = analytic_case(diameter, saturates_above=saturates_above)
     res = recover_sun(probe, never, gray, diameter_deg=diameter)
     assert res.found and res.direction_source == "detected"
     assert np.all(np.abs(res.radiance / sun - 1) < 1e-3), res.radiance / sun
@@ -53,10 +54,15 @@ def test_analytic_constant_environment_and_disk_sun(diameter):
 
 def test_given_direction_and_region_mean():
     probe, never, gray, s, sun = analytic_case(direction=(-0.3, 0.2, 0.93))
-    res = recover_sun(probe, never, gray, direction=s, alpha_method="region_mean")
+    solar = {"time": "2024-06-20T12:00:00Z", "latitude": 51.48, "longitude": 0.0, "north_yaw_deg": 30.0}
+    res = recover_sun(probe, never, gray, direction=s, alpha_method="region_mean", solar=solar)
     assert res.direction_source == "given" and np.allclose(res.direction, s)
     assert np.all(np.abs(res.radiance / sun - 1) < 1e-3)
     assert "region-mean" in res.method
+    # the solar position is reported against the direction used
+    assert res.solar["angle_to_used_direction_deg"] == pytest.approx(
+        angle_between_deg(s, res.solar["direction"]), abs=1e-9)
+    assert "solar" in res.sun_json()
 
 
 def test_overcast_probe_is_left_unchanged(tmp_path):
@@ -93,7 +99,8 @@ def test_outputs_sun_json_rad_and_rotation(tmp_path):
         assert (tmp_path / "sun" / name).stat().st_size > 0
     rot = write_sun_outputs(res, tmp_path / "rot", rotation="90")
     d = np.array(json.loads(open(rot["sun.json"]).read())["direction"])
-    assert np.allclose(d, [s[2], s[1], -s[0]], atol=1e-6)  # yaw +90° about +Y: x → −z, z → x
+    r = res.direction
+    assert np.allclose(d, [r[2], r[1], -r[0]], atol=1e-9)  # yaw +90° about +Y: x → −z, z → x
 
 
 def _write_inputs(tmp_path, direction=(0.45, 0.6, 0.66)):

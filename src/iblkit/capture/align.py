@@ -51,12 +51,28 @@ def _pyramid(gray: np.ndarray, levels: int):
     return pyr
 
 
+def _informative(gray: np.ndarray, exclusion: float, min_fraction: float = 0.05) -> bool:
+    """A bitmap can only align if enough pixels lie clearly on each side of the median.
+
+    In a nearly black (or white) frame the median sits at the clipping level, the
+    exclusion bitmap masks almost everything, and every shift would score ~0 errors.
+    """
+    med = np.median(gray)
+    above = np.count_nonzero(gray > med + exclusion)
+    below = np.count_nonzero(gray < med - exclusion)
+    return min(above, below) >= min_fraction * gray.size
+
+
 def ward2003_offset(reference: np.ndarray, image: np.ndarray, max_bits: int = 6,
                     exclusion: float = 4.0) -> tuple[int, int]:
     """Offset (dy, dx) in pixels that moves *image* onto *reference* (both gray (H, W), 0 … 255).
 
-    Searches shifts up to ±(2**max_bits − 1) pixels (Ward's ``GetExpShift``).
+    Searches shifts up to ±(2**max_bits − 1) pixels (Ward's ``GetExpShift``). Returns (0, 0) when
+    either image is too dark or too bright to tell (fewer than 5 % of its pixels clearly above and
+    below its median).
     """
+    if not (_informative(reference, exclusion) and _informative(image, exclusion)):
+        return 0, 0
     pr, pi = _pyramid(reference, max_bits), _pyramid(image, max_bits)
     n = min(len(pr), len(pi))
     dy = dx = 0

@@ -100,8 +100,8 @@ def _resolve_response(infos, response, lam, n_samples, seed, offsets):
 
 
 def assemble_hdr(frames, times=None, *, response="auto", lam: float = 10.0, samples: int | None = None,
-                 saturation=None, black=0.0, gain: float = 1.0, read_noise: float = 2.0, align: bool = False,
-                 scale=None, seed: int = 0) -> HDRResult:
+                 saturation=None, black=0.0, gain: float = 1.0, read_noise: float = 2.0, weights: str = "shot",
+                 align: bool = False, scale=None, seed: int = 0) -> HDRResult:
     """Assemble an HDR radiance map from a bracketed stack.
 
     frames : file paths (any format :func:`iblkit.io.load_image` reads, camera RAW
@@ -114,7 +114,9 @@ def assemble_hdr(frames, times=None, *, response="auto", lam: float = 10.0, samp
         of a response file.
     saturation : clipping level in code values (scalar or per channel), else read
         from the data; black : black level (code values) subtracted first.
-    gain, read_noise : sensor noise model of linear data (e⁻/DN, DN) for the weights.
+    gain, read_noise, weights : noise model of linear data (e⁻/DN, DN) and ``"shot"`` (one pass,
+        shot-noise-limited inverse variance) or ``"variance"`` (two passes, shot + read noise);
+        see :func:`iblkit.capture.merge_linear`.
     align : translate frames onto the middle exposure first (Ward 2003 MTB).
     scale : per-channel factor applied to the result (a calibration), or None.
 
@@ -134,7 +136,7 @@ def assemble_hdr(frames, times=None, *, response="auto", lam: float = 10.0, samp
     method, resp = _resolve_response(infos, response, lam, samples, seed, offsets)
     if method == "linear":
         res = merge_linear(infos, saturation=saturation, black=black, gain=gain, read_noise=read_noise,
-                           offsets=offsets)
+                           weights=weights, offsets=offsets)
     elif method == "debevec":
         res = merge_debevec1997(infos, resp, saturation=saturation, black=black, offsets=offsets)
     else:

@@ -5,12 +5,12 @@ radiance, accumulated one frame at a time:
 
     X = Σ_j w_j(z) · x_j(z) / Σ_j w_j(z)
 
-so memory holds the two running sums (numerator, denominator: 2 float images),
-a per-channel "saturated in every frame so far" bitmap (¼ float image) and one
-decoded frame (uint16: ½; float: 1), i.e. < 4 float output images at peak. For
-integer frames w_j and w_j·x_j depend only on the code value z, so they are
-lookup tables of 2^bits entries per channel and the merge is two table look-ups
-and two additions per sample.
+so memory holds the two running sums (numerator, denominator: 2 float images,
+kept planar) and one decoded frame (uint16: ½; float: 1), i.e. < 4 float
+output images at peak (measured: 2.3–2.9 ×, bench/assemble.py). For integer
+frames w_j and w_j·x_j depend only on the code value z, so they are lookup
+tables of 2^bits entries per channel and the merge is two table look-ups and
+two additions per sample, spread over threads by blocks of rows.
 
 Weights reach exactly 0 at black and at saturation, per channel (unlike
 OpenCV's triangle weights, bug #24966). A pixel saturated in every frame in
@@ -21,7 +21,7 @@ every frame takes the longest exposure's (clipped) value.
 Merges:
 
 * :func:`merge_linear` — linear data (RAW, linear 16-bit TIFF, float), with the
-  inverse-variance weight of a shot + read noise sensor model
+  inverse-variance weight of a shot (+ read) noise sensor model
   (:func:`weight_linear_noise`); x_j = (z − black) / e_j.
 * :func:`merge_debevec1997` — Debevec & Malik 1997, eq. 6, in the log domain:
   ln X = Σ w(z)(g(z) − ln e_j) / Σ w(z), hat weight.
@@ -44,11 +44,12 @@ from iblkit.progress import progress
 
 #: Weights given to the fall-back estimates: saturated in the shortest frame (_EPS_SAT) and dark in the
 #: longest (_EPS_DARK). Far below any real weight (those are normalised to ≤ 1 and floored at _W_MIN), far above
-#: float32's smallest normal number, and apart from each other, so that after the merge Σw alone tells a
-#: channel saturated in every frame (Σw = _EPS_SAT: every other frame gave 0) from everything else, and the
-#: merge needs no per-sample saturation bookkeeping.
+#: float32's smallest normal number, and _EPS_DARK > _NEVER > _EPS_SAT, so that after the merge Σw < _NEVER
+#: tells exactly the channels saturated in every frame (Σw = _EPS_SAT: every other frame gave 0; Σw = 0 for
+#: samples clipped at both ends, which nothing recorded either): the merge needs no per-sample bookkeeping.
 _EPS_SAT = 1e-30
-_EPS_DARK = 1e-33
+_NEVER = 1e-29
+_EPS_DARK = 1e-28
 _W_MIN = 1e-26
 _BLOCK_SAMPLES = 1 << 20
 
@@ -79,23 +80,34 @@ class HDRResult:
 # weights
 
 def weight_linear_noise(y, exposure: float, exposure_max: float, saturation: float, *, gain: float = 1.0,
-                        read_noise: float = 2.0, taper: float = 0.05):
+                        read_noise: float = 2.0, expected=None, taper: float = 0.05):
     """Inverse-variance weight of a linear sample y = z − black (DN) taken with relative exposure e.
 
-    The radiance estimate y/e has variance Var(y)/e² with Var(y) = y/gain +
-    σ_r² (shot noise of y·gain electrons, read noise σ_r DN), so the
-    minimum-variance weight is e²/Var(y) (Granados et al. 2010; Hasinoff et al.
-    2010). It is multiplied by a taper that falls linearly to 0 over the top
+    The estimate y/e of the radiance X (DN per unit exposure) has variance
+    Var/e² with Var = e·X/gain + σ_r² (shot noise of e·X·gain electrons, read
+    noise σ_r DN), so the minimum-variance weight is e²/(e·X/gain + σ_r²)
+    (Granados et al. 2010; Hasinoff et al. 2010). X must not be taken from y
+    itself: weights that grow when the sample happens to be low bias the mean
+    low (by ≈ 0.2 % on the sun-dev shoot). So:
+
+    * ``expected`` = X̂ (an estimate independent of this frame's noise, e.g. a
+      first merge): the full shot + read noise weight e²/(e·X̂/gain + σ_r²);
+    * ``expected=None``: its shot-noise limit, which no longer depends on X:
+      w ∝ e (relative weights between frames are e_i/e_j for every pixel).
+
+    Either is multiplied by a taper that falls linearly to 0 over the top
     *taper* fraction of the range below *saturation* and over the first 2σ_r
-    above black, so that clipped and censored samples get exactly 0, and
-    normalised by σ_r²/e_max² so that weights are ≤ 1.
+    above black, so that clipped and censored samples get exactly 0, and is
+    normalised to ≤ 1.
 
     y : DN above black (any shape); saturation : DN above black where the sensor clips.
     """
     y = np.asarray(y, dtype=np.float64)
     lo = max(2.0 * read_noise, 1.0)
     t = np.clip((saturation - y) / (taper * saturation), 0.0, 1.0) * np.clip(y / lo, 0.0, 1.0)
-    var = np.maximum(y, 0.0) / gain + read_noise ** 2
+    if expected is None:
+        return t * (exposure / exposure_max)
+    var = np.maximum(np.asarray(expected, dtype=np.float64) * exposure, 0.0) / gain + read_noise ** 2
     return t * (exposure / exposure_max) ** 2 * (read_noise ** 2 / var)
 
 
@@ -159,18 +171,20 @@ def _shift(px: np.ndarray, dy: int, dx: int) -> np.ndarray:
     return px[ys][:, xs]
 
 
-def _stream(infos, sat, black, tables, float_fn, *, log_domain: bool, offsets=None, desc="merging"):
+def _stream(infos, sat, black, tables, float_fn, *, log_domain: bool, offsets=None, desc="merging",
+            block_fraction: int = 16):
     """Accumulate Σ w·x and Σ w frame by frame; returns (radiance, never_recorded, saturation used, stats).
 
-    tables(fi, sat, is_longest, is_shortest) → (w_lut, wx_lut) each (C, n_codes) for integer frames;
-    float_fn(block, fi, sat, is_longest, is_shortest) → (w, wx) for float frames.
+    tables(fi, sat, is_longest, is_shortest) → (w_lut, wx_lut) each (C, n_codes) for integer frames
+    (None: use float_fn for them too); float_fn(block, fi, sat, is_longest, is_shortest, r0, r1) → (w, wx)
+    for float frames, (rows, W, C) each.
     The sums are kept planar (C, H, W) so that every table look-up and addition runs on contiguous rows.
     """
     f0 = infos[0]
     H, W = f0.height, f0.width
     C = 3 if f0.channels >= 3 else 1
     # blocks small against the image (temporaries: a few per block), large against Python's overhead
-    rows = max(1, min(_BLOCK_SAMPLES, max(H * W * C // 16, 1 << 14)) // (W * C))
+    rows = max(1, min(_BLOCK_SAMPLES, max(H * W * C // block_fraction, 1 << 14)) // (W * C))
     n_threads = _threads(H // rows + 1)
     pool = ThreadPoolExecutor(n_threads) if n_threads > 1 else None
     try:
@@ -202,8 +216,9 @@ def _threads(n_blocks: int) -> int:
 
 
 def _stream_frames(infos, sat, black, tables, float_fn, log_domain, offsets, desc, rows, pool, H, W, C):
-    num = np.zeros((C, H, W), np.float32)
-    den = np.zeros((C, H, W), np.float32)
+    # not zeroed: the first frame writes the sums, the others add to them
+    num = np.empty((C, H, W), np.float32)
+    den = np.empty((C, H, W), np.float32)
     ex = [fi.exposure for fi in infos]
     i_long, i_short = int(np.argmax(ex)), int(np.argmin(ex))
     order = np.argsort(ex)[::-1]  # longest first: it tells the clipping level
@@ -224,34 +239,46 @@ def _stream_frames(infos, sat, black, tables, float_fn, log_domain, offsets, des
                 raise IblkitError(f"saturation level {sat_codes.tolist()} is not above the black level "
                                   f"{black.tolist()}", path=fi.path, hint="check --saturation / black level")
         means[k] = float(np.minimum(px[::7, ::7].astype(np.float32), sat_codes.astype(np.float32)).mean())
-        if px.dtype.kind == "f":
-            thr = sat_codes.astype(np.float32)
+        if px.dtype.kind == "f" or tables is None:
+            thr = sat_codes.astype(np.float32) if px.dtype.kind == "f" else \
+                np.minimum(np.ceil(sat_codes), np.iinfo(px.dtype).max).astype(px.dtype)
             lut = None
         else:
             thr = np.minimum(np.ceil(sat_codes), np.iinfo(px.dtype).max).astype(px.dtype)
             w_lut, wx_lut = tables(fi, sat_codes, k == i_long, k == i_short)
             lut = [(np.ascontiguousarray(w_lut[c], np.float32), np.ascontiguousarray(wx_lut[c], np.float32))
                    for c in range(C)]
-        def block(r0, lut=lut, px=px, fi=fi, k=k):
+        first = k == order[0]
+
+        def block(r0, lut=lut, px=px, fi=fi, k=k, first=first):
             r1 = min(H, r0 + rows)
             zb = px[r0:r1]
             if lut is not None:
-                # per-thread scratch row block, reused: no allocation (and no page faults) per block
-                t = getattr(scratch, "t", None)
-                if t is None:
-                    t = scratch.t = np.empty((rows, W), np.float32)
-                t = t[: r1 - r0]
+                # per-thread scratch rows, reused: no allocation (and no page faults) per block. The codes
+                # are cast once into an intp buffer: np.take would otherwise make that copy twice, anew.
+                if getattr(scratch, "t", None) is None:
+                    scratch.t = np.empty((rows, W), np.float32)
+                    scratch.i = np.empty((rows, W), np.intp)
+                t, ib = scratch.t[: r1 - r0], scratch.i[: r1 - r0]
                 for c in range(C):
-                    zc = zb[:, :, c]
-                    np.take(lut[c][1], zc, out=t)
+                    np.copyto(ib, zb[:, :, c], casting="unsafe")
+                    if first:
+                        np.take(lut[c][1], ib, out=num[c, r0:r1])
+                        np.take(lut[c][0], ib, out=den[c, r0:r1])
+                        continue
+                    np.take(lut[c][1], ib, out=t)
                     np.add(num[c, r0:r1], t, out=num[c, r0:r1])
-                    np.take(lut[c][0], zc, out=t)
+                    np.take(lut[c][0], ib, out=t)
                     np.add(den[c, r0:r1], t, out=den[c, r0:r1])
             else:
-                w, wx = float_fn(zb, fi, sat_codes, k == i_long, k == i_short)
+                w, wx = float_fn(zb, fi, sat_codes, k == i_long, k == i_short, r0, r1)
                 for c in range(C):
-                    num[c, r0:r1] += wx[:, :, c]
-                    den[c, r0:r1] += w[:, :, c]
+                    if first:
+                        num[c, r0:r1] = wx[:, :, c]
+                        den[c, r0:r1] = w[:, :, c]
+                    else:
+                        num[c, r0:r1] += wx[:, :, c]
+                        den[c, r0:r1] += w[:, :, c]
 
         # blocks are disjoint rows of the sums, and numpy releases the GIL: threads share the work exactly
         # (each sample sees the same operations in the same order, so results do not depend on the threads)
@@ -266,21 +293,25 @@ def _stream_frames(infos, sat, black, tables, float_fn, log_domain, offsets, des
                               hint="remove this frame, or give the right level with --saturation")
         del px
     _frame_order_check(infos, means)
-    # Σw = _EPS_SAT (± rounding; _EPS_DARK may add) exactly where a channel was saturated in every frame
     never = np.zeros((H, W), bool)
-    for c in range(C):
-        never |= (den[c] >= 0.5 * _EPS_SAT) & (den[c] < 4 * _EPS_SAT)
+    n_empty = 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for c in range(C):  # in place, one channel at a time: no full-size temporaries
+            nc = den[c] < _NEVER
+            np.divide(num[c], den[c], out=num[c])
+            if log_domain:
+                np.exp(num[c], out=num[c])
+            idx = np.flatnonzero(nc)
+            if idx.size:
+                v = num[c].reshape(-1)[idx]
+                bad = ~np.isfinite(v)  # Σw = 0: no estimate at all
+                n_empty = max(n_empty, int(np.count_nonzero(bad)))
+                v[bad] = 0.0
+                num[c].reshape(-1)[idx] = v
+                never |= nc
     if never.all():
         raise IblkitError("every pixel is saturated in every frame: nothing was recorded",
                           path=infos[i_short].path, hint="add shorter exposures or check --saturation")
-    n_empty = 0
-    for c in range(C):  # in place, one channel at a time: no full-size temporaries
-        empty = den[c] <= 0
-        n_empty = max(n_empty, int(np.count_nonzero(empty)))
-        np.divide(num[c], den[c], out=num[c], where=~empty)
-        if log_domain:
-            np.exp(num[c], out=num[c])
-        num[c][empty] = 0.0
     del den
     out = np.empty((H, W, C), np.float32)
     for c in range(C):
@@ -293,16 +324,22 @@ def _stream_frames(infos, sat, black, tables, float_fn, log_domain, offsets, des
 # the merges
 
 def merge_linear(infos: list[FrameInfo], *, saturation=None, black=0.0, gain: float = 1.0,
-                 read_noise: float = 2.0, offsets=None, allow_8bit: bool = False) -> HDRResult:
-    """Merge linear frames (RAW, linear 16-bit TIFF/PNG, float) with inverse-variance weights.
+                 read_noise: float = 2.0, weights: str = "shot", offsets=None, allow_8bit: bool = False) -> HDRResult:
+    """Merge linear frames (RAW, linear 16-bit TIFF/PNG, float) with noise-aware weights.
 
-    X = Σ w_j (z_j − b)/e_j / Σ w_j with w from :func:`weight_linear_noise`
-    (sensor gain *gain* e⁻/DN, read noise *read_noise* DN). Output: DN per unit
-    relative exposure (DN/s for a fixed aperture and ISO), float32 (H, W, C).
-    *saturation* (code value, scalar or per channel) overrides the level
-    detected in the data; *black* is subtracted first. 8-bit frames are refused
-    (they are gamma-encoded in practice) unless *allow_8bit*.
+    X = Σ w_j (z_j − b)/e_j / Σ w_j with w from :func:`weight_linear_noise`.
+    ``weights="shot"`` (default): the shot-noise-limited inverse-variance weight
+    ∝ e_j, one pass of table look-ups. ``weights="variance"``: a second pass
+    with the full shot + read noise weight e²/(e·X̂/gain + σ_r²) (sensor gain
+    *gain* e⁻/DN, read noise *read_noise* DN), X̂ = the first pass; it differs
+    from "shot" where read noise matters (dark pixels) and costs about 4× the time (per-sample arithmetic).
+    Output: DN per unit relative exposure (DN/s for a fixed aperture and ISO),
+    float32 (H, W, C). *saturation* (code value, scalar or per channel)
+    overrides the level detected in the data; *black* is subtracted first.
+    8-bit frames are refused (they are gamma-encoded in practice) unless *allow_8bit*.
     """
+    if weights not in ("shot", "variance"):
+        raise IblkitError(f"unknown weights {weights!r} (shot or variance)")
     C = 3 if infos[0].channels >= 3 else 1
     blk = _per_channel(black, C, "black level")
     for fi in infos:
@@ -334,24 +371,54 @@ def merge_linear(infos: list[FrameInfo], *, saturation=None, black=0.0, gain: fl
             wx_l.append(w * x)
         return np.array(w_l), np.array(wx_l)
 
-    def float_fn(zb, fi, sat, longest, shortest):
-        y = zb.astype(np.float32) - blk.astype(np.float32)
-        np.maximum(y, 0, out=y)
-        s = (sat - blk).astype(np.float32)
-        # float frames carry no noise model: shot-noise-limited weight ∝ e, tapered at saturation
-        t = np.clip((s - y) / (0.05 * s), 0, 1) if np.all(np.isfinite(s)) else np.ones_like(y)
-        t *= (y > 0)
-        w = t * np.float32(fi.exposure / e_max)
-        x = y / np.float32(fi.exposure)
-        if longest:
-            w[(w == 0) & (y < s)] = _EPS_DARK
-        if shortest and np.all(np.isfinite(s)):
-            clip = y >= s
-            w[clip] = _EPS_SAT
-            x = np.where(clip, s / np.float32(e_min), x)
-        return w, w * x
+    def arith(expected):
+        """Per-sample weights (float frames; integer frames in the second pass): w, w·x for a block."""
+        def fn(zb, fi, sat, longest, shortest, r0, r1):
+            y = zb.astype(np.float32) - blk.astype(np.float32)
+            np.maximum(y, 0, out=y)
+            s = (sat - blk).astype(np.float32)
+            finite = bool(np.all(np.isfinite(s)))
+            if fi.kind == KIND_FLOAT and expected is None:
+                # float frames carry no noise model in their units: shot-noise-limited weight ∝ e
+                t = np.clip((s - y) / (0.05 * s), 0, 1) if finite else np.ones_like(y)
+                t *= (y > 0)
+                w = t * np.float32(fi.exposure / e_max)
+            else:
+                # weight_linear_noise with X̂ = the first pass, in float32 and in place (block-sized temporaries)
+                lo = np.float32(max(2.0 * read_noise, 1.0))
+                w = np.subtract(s, y)
+                w /= np.float32(0.05) * s
+                np.clip(w, 0, 1, out=w)
+                w *= np.clip(y / lo, 0, 1)
+                var = expected[:, r0:r1].transpose(1, 2, 0) * np.float32(fi.exposure / gain)
+                np.maximum(var, 0, out=var)
+                var += np.float32(read_noise ** 2)
+                w *= np.float32((fi.exposure / e_max) ** 2 * read_noise ** 2)
+                w /= var
+                del var
+                if finite:
+                    w[y >= s] = 0.0
+            w[(w > 0) & (w < _W_MIN)] = _W_MIN
+            x = y / np.float32(fi.exposure)
+            if longest:
+                w[(w == 0) & (y < s)] = _EPS_DARK
+            if shortest and finite:
+                clip = y >= s
+                w[clip] = _EPS_SAT
+                x = np.where(clip, s / np.float32(e_min), x)
+            return w, w * x
+        return fn
 
-    rad, never, sat, stats = _stream(infos, saturation, blk, tables, float_fn, log_domain=False, offsets=offsets)
+    rad, never, sat, stats = _stream(infos, saturation, blk, tables, arith(None), log_domain=False,
+                                     offsets=offsets)
+    if weights == "variance":
+        pilot = np.ascontiguousarray(rad.transpose(2, 0, 1))  # planar (C, H, W) like the sums
+        del rad
+        # per-sample arithmetic has ~6 block-sized float temporaries: smaller blocks keep them < ¼ image
+        rad, never, sat, stats = _stream(infos, sat, blk, None, arith(pilot), log_domain=False,
+                                         offsets=offsets, desc="merging (2nd pass)", block_fraction=64)
+        del pilot
+    stats["weights"] = weights
     return HDRResult(rad, never, infos, sat, blk, "linear", None, offsets, stats)
 
 

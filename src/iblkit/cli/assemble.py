@@ -25,8 +25,10 @@ def register(sub) -> None:
     p.add_argument("--plot-response", help="plot the camera response used to this .png")
     p.add_argument("--saturation", help="clipping level in code values (one number or r,g,b); default: from the data")
     p.add_argument("--black", default="0", help="black level in code values (one number or r,g,b; default 0)")
-    p.add_argument("--gain", type=float, default=1.0, help="sensor gain in electrons per DN, for the noise-aware "
-                                                           "weights of linear data (default 1)")
+    p.add_argument("--weights", choices=["shot", "variance"], default="shot",
+                   help="linear data: shot-noise-limited weights in one pass (default), or shot + read noise "
+                        "inverse variance in two passes (uses --gain, --read-noise)")
+    p.add_argument("--gain", type=float, default=1.0, help="sensor gain in electrons per DN (default 1)")
     p.add_argument("--read-noise", type=float, default=2.0, help="read noise in DN (default 2)")
     p.add_argument("--align", action="store_true", help="align hand-held frames first (Ward 2003 MTB)")
     g = p.add_mutually_exclusive_group()
@@ -50,11 +52,10 @@ def _numbers(text, name):
 
 
 def run(args) -> int:
-    from iblkit.capture import (apply_calibration, assemble_hdr, calibration_scale, hdr_summary, load_calibration,
-                                parse_scale, parse_times, plot_response, read_times_file, save_response,
-                                summary_line)
+    from iblkit.capture import (assemble_hdr, calibration_scale, hdr_summary, load_calibration, parse_scale,
+                                parse_times, plot_response, read_times_file, save_response, summary_line)
     from iblkit.errors import IblkitError
-    from iblkit.io import atomic_output, write_image
+    from iblkit.io import write_image
     from iblkit.io.images import FLOAT_OUTPUTS, SUPPORTED_WRITE
 
     out = Path(args.out)
@@ -78,7 +79,7 @@ def run(args) -> int:
     saturation = _numbers(args.saturation, "--saturation") if args.saturation else None
     res = assemble_hdr(args.frames, times, response=args.response, lam=args.lam, samples=args.samples,
                        saturation=saturation, black=_numbers(args.black, "--black"), gain=args.gain,
-                       read_noise=args.read_noise, align=args.align, scale=scale)
+                       read_noise=args.read_noise, weights=args.weights, align=args.align, scale=scale)
     if (args.save_response or args.plot_response) and res.response is None:
         raise IblkitError("--save-response/--plot-response need a non-linear response (--response debevec, "
                           "robertson or a file)")

@@ -1,7 +1,8 @@
 """``iblkit composite``: render synthetic objects into the plate with shadows (§6.2.2).
 
     iblkit composite --shoot DIR --out DIR [--spp N] [--mode differential|full]
-                     [--albedo-iterations K] [--points points.csv] [--json|--quiet]
+                     [--albedo-iterations K] [--points points.csv | --vanishing vp.json]
+                     [--downsample N] [--seed S] [--json|--quiet]
     iblkit composite scene.toml --out DIR [same options]
 """
 from __future__ import annotations
@@ -31,15 +32,28 @@ def register(subparsers) -> None:
                    help="extra albedo iterations re-rendering with the last albedo (interreflection)")
     p.add_argument("--points", help="CSV of x_px, y_px, X, Y, Z correspondences: solve the camera from them "
                                     "(≥ 4 with the scene's vfov_deg, ≥ 6 to solve the focal length too)")
+    p.add_argument("--vanishing", help="JSON of two vanishing line pairs + one known length: solve the camera "
+                                       "fSpy-style (see iblkit.composite.camera_from_vanishing_file)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same result)")
     p.add_argument("--downsample", type=int, default=1, help="composite at 1/N of the plate's resolution "
                                                               "(quick previews)")
+    p.add_argument("--max-albedo-violation", type=float, default=0.2, metavar="F",
+                   help="refuse (exit 3) when more than this fraction of the local scene has albedo > 1 "
+                        "(default 0.2)")
     p.add_argument("--max-depth", type=int, default=None, help="path depth (default 10 = Cycles' 8 bounces)")
     add_output_flags(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    import warnings
+    with warnings.catch_warnings():
+        # the API warns (camera solve, albedo out of range); the CLI reports them in its own lines
+        warnings.simplefilter("ignore", UserWarning)
+        return _run(args)
+
+
+def _run(args) -> int:
     from iblkit.composite import composite_scene_file, composite_shoot
     if bool(args.scene) == bool(args.shoot):
         raise IblkitError("give either a scene file or --shoot DIR (not both, not neither)",
@@ -50,11 +64,13 @@ def run(args) -> int:
         res = composite_shoot(args.shoot, args.out, spp=args.spp or 256, mode=args.mode or "differential",
                               albedo_iterations=args.albedo_iterations or 0, points=args.points,
                               albedo_spp=args.albedo_spp, seed=args.seed, max_depth=args.max_depth,
-                              downsample=args.downsample)
+                              downsample=args.downsample, vanishing=args.vanishing,
+                              max_albedo_violation=args.max_albedo_violation)
     else:
         res = composite_scene_file(args.scene, args.out, spp=args.spp, mode=args.mode,
                                    albedo_iterations=args.albedo_iterations, points=args.points,
-                                   downsample=args.downsample)
+                                   downsample=args.downsample, vanishing=args.vanishing,
+                              max_albedo_violation=args.max_albedo_violation)
     s = res.summary()
     a = res.albedo_range
     line = (f"composite ({res.mode}, {res.spp} spp) → {res.outputs.get('composite')}\n"

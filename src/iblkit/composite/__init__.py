@@ -23,7 +23,8 @@ from iblkit.composite.local_scene import (LocalSurface, SurfaceMesh, default_gro
                                           subdivided_mesh)
 from iblkit.composite.metrics import relative_rmse, shadow_region, truth_metrics
 from iblkit.composite.objects import ObjectGeometry, check_objects, load_object_geometry, read_obj
-from iblkit.composite.pipeline import (CompositeResult, CompositeScene, Lighting, build_local_meshes,
+from iblkit.composite.pipeline import (CompositeResult, CompositeScene, HalfRenders, Lighting, build_local_meshes,
+                                       camera_from_vanishing_file, probe_rotation,
                                        composite_figure, composite_scene, composite_scene_file, composite_shoot, downsample_scene,
                                        lighting_from_shoot, load_composite_scene, recover_albedo,
                                        render_local_scene, scene_from_dict, solve_camera_from_points,
@@ -38,7 +39,7 @@ __all__ = [
     "parse_local_surface", "planar_surface_mesh", "subdivided_mesh",
     "relative_rmse", "shadow_region", "truth_metrics",
     "ObjectGeometry", "check_objects", "load_object_geometry", "read_obj",
-    "CompositeResult", "CompositeScene", "Lighting", "build_local_meshes", "composite_figure", "composite_scene",
+    "CompositeResult", "CompositeScene", "HalfRenders", "Lighting", "camera_from_vanishing_file", "probe_rotation", "build_local_meshes", "composite_figure", "composite_scene",
     "composite_scene_file", "composite_shoot", "downsample_scene", "lighting_from_shoot", "load_composite_scene", "recover_albedo",
     "render_local_scene", "scene_from_dict", "solve_camera_from_points", "write_composite_outputs",
 ]

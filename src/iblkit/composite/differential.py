@@ -77,13 +77,16 @@ def albedo_out_of_range(albedo: np.ndarray, coverage: np.ndarray, *, tol: float 
                        above | below, med)
 
 
-def check_albedo_range(r: AlbedoRange, *, max_fraction: float = 0.05) -> str | None:
+def check_albedo_range(r: AlbedoRange, *, max_fraction: float = 0.2) -> str | None:
     """Raise (exit 3) when albedo > 1 over more than ``max_fraction`` of the local scene; else a warning or None.
 
     Physically a reflectance cannot exceed 1; a large region above 1 means the
     recovered light is too weak for what the plate shows — typically a sunny
     plate with a probe that lacks the sun (saturated and not recovered), or a
-    wrong calibration, camera or ground plane.
+    wrong calibration, camera or ground plane. Smaller regions (a sunlit wall
+    that stands inside the ground patch, a specular patch, noise on white
+    paint) are reported with their count and mask but do not stop the
+    composite.
     """
     if r.covered == 0:
         return None

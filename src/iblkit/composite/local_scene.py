@@ -349,10 +349,12 @@ def default_ground_extent(object_bounds: list[tuple[np.ndarray, np.ndarray]], pl
 
     The patch must hold everything the objects change on the ground: their
     contact, interreflection (a few object sizes) and shadows, whose length
-    is height / tan(sun elevation). Radius = max(8 r, 1.5 × shadow reach + r),
+    is height / tan(sun elevation). Radius = max(4 r, 1.5 × shadow reach + r),
     r the objects' bounding radius, capped at 60 r so that a grazing sun does
     not turn the whole horizon into "ground". Beyond the patch the plane is
-    left to the probe (``distant``), which is how the chapter's Fig. 6.20 uses it.
+    left to the probe (``distant``), which is how the chapter's Fig. 6.20
+    uses it; keeping the patch tight also keeps distant scenery that stands
+    on the plane (a building's wall seen above the ground) out of it.
     """
     lo = np.min([b[0] for b in object_bounds], axis=0)
     hi = np.max([b[1] for b in object_bounds], axis=0)
@@ -369,6 +371,6 @@ def default_ground_extent(object_bounds: list[tuple[np.ndarray, np.ndarray]], pl
         if sin_el > 1e-3:
             cos_el = math.sqrt(max(1 - sin_el ** 2, 0))
             reach = height * cos_el / sin_el
-    radius = min(max(8.0 * r, 1.5 * reach + r), 60.0 * r)
+    radius = min(max(4.0 * r, 1.5 * reach + r), 60.0 * r)
     centre = c - np.dot(c - plane_point, n) * n
     return centre, max(radius, 1e-3)

@@ -7,7 +7,8 @@ Definitions (used by the tests, the benchmark and ``composite_shoot``'s report):
   Pixels where either estimate is not converged — the sparse caustic
   fireflies (sun light via the mirror or glass onto a diffuse surface, found
   only by rare paths), flagged by the truth's or the composite's own
-  two-half noise estimate |relnoise| > ``noise_cut``, and the sun's
+  two-half noise estimate (|relnoise| > 0.1 for the 2048-spp truth, > 0.5,
+  an outlier, for the composite), and the sun's
   sub-pixel glint in the mirror — are excluded and counted
   (``excluded_pixels``); "…_all" keeps them.
 * shadow region: pixels outside the objects (object_mask = 0) where the truth
@@ -59,15 +60,17 @@ def unconverged_truth(truth_path, relnoise_path=None, plate_max: float | None = 
 
 
 def truth_metrics(composite, albedo, coverage, plate, truth: dict, *, noise_cut: float = 0.1,
-                  relnoise: np.ndarray | None = None) -> dict:
+                  relnoise: np.ndarray | None = None, firefly_cut: float = 0.5) -> dict:
     """Numbers against a shoot's truth files (paths in *truth*: composite, albedo, object_mask, relnoise).
 
     The truth may have a higher resolution than *composite* by an integer
     factor (box-downsampled to compare; an excluded full-resolution pixel
     excludes its block). *relnoise*: the composite's own two-half noise
-    estimate; its unconverged pixels (|relnoise| > noise_cut, e.g. a caustic
-    firefly the truth does not share) are excluded as the truth's are, and
-    counted separately.
+    estimate; its fireflies (|relnoise| > firefly_cut = 0.5: one half over 3×
+    the other, e.g. a caustic sample the truth does not share) are excluded
+    too and counted separately. The cut is an outlier test, not a noise
+    level: ordinary noise at 64 spp stays far below it, so fewer samples do
+    not buy a better score by exclusion.
     """
     from iblkit.io import load_image
     out = {}
@@ -81,7 +84,7 @@ def truth_metrics(composite, albedo, coverage, plate, truth: dict, *, noise_cut:
         bad = box_downsample(bad[..., None].astype(np.float32), f)[..., 0] > 0
     out["excluded_truth_pixels"] = int(bad.sum())
     if relnoise is not None:
-        ours = np.abs(relnoise).max(-1) > noise_cut
+        ours = np.abs(relnoise).max(-1) > firefly_cut
         out["excluded_composite_pixels"] = int((ours & ~bad).sum())
         bad = bad | ours
     conv = ~bad

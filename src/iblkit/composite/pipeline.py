@@ -245,7 +245,7 @@ def local_scene_objects(meshes: list[SurfaceMesh], albedo_texture: np.ndarray | 
 
 @dataclass
 class HalfRenders:
-    """A render taken as two independent halves of its samples (seeds s and s + 1 000 003).
+    """A render taken as two independent halves of its samples (renderer seeds 2s and 2s + 1).
 
     image : the full estimate, (n_a·A + n_b·B)/(n_a + n_b); half_a, half_b : the halves; aovs : the
     same mean of the halves' AOVs; object_names : the renderer's object order.
@@ -261,17 +261,20 @@ class HalfRenders:
     seconds: float
 
 
-SECOND_HALF_SEED = 1_000_003
+MAX_SEED = 32767  # the renderer seeds pass k with seed·65536 + k in 32 bits, and we use 2s + 1
 
 
 def render_local_scene(camera: Camera, lighting: Lighting, local_objects: list[dict], objects: list[dict], *,
                        spp: int, seed: int, max_depth: int, aovs=("mask",), area_lights=()) -> HalfRenders:
     """Render the local scene (and the objects) from the plate camera with iblkit's renderer.
 
-    Two halves of ⌈spp/2⌉ and ⌊spp/2⌋ samples with seeds ``seed`` and
-    ``seed + 1 000 003`` (every render of a composite uses the same two
-    seeds, so they keep sharing their random numbers), averaged.
+    Two halves of ⌈spp/2⌉ and ⌊spp/2⌋ samples with renderer seeds 2·seed
+    and 2·seed + 1 (every render of a composite uses the same two seeds, so
+    they keep sharing their random numbers; different seeds give disjoint
+    sample sets), averaged.
     """
+    if not 0 <= int(seed) <= MAX_SEED:
+        raise IblkitError(f"seed must be in [0, {MAX_SEED}], got {seed}")
     from iblkit.render import render
     scene = {"camera": camera.to_dict(), **lighting.scene_entries(),
              "objects": list(local_objects) + list(objects),
@@ -279,10 +282,10 @@ def render_local_scene(camera: Camera, lighting: Lighting, local_objects: list[d
     if area_lights:
         scene["area_lights"] = list(area_lights)
     na, nb = (int(spp) + 1) // 2, int(spp) // 2
-    a = render(scene, spp=na, seed=int(seed), aovs=tuple(aovs))
+    a = render(scene, spp=na, seed=2 * int(seed), aovs=tuple(aovs))
     if nb == 0:
         return HalfRenders(a.image, a.image, a.image, a.aovs, a.object_names, a.seconds)
-    b = render(scene, spp=nb, seed=int(seed) + SECOND_HALF_SEED, aovs=tuple(aovs))
+    b = render(scene, spp=nb, seed=2 * int(seed) + 1, aovs=tuple(aovs))
     wa, wb = na / (na + nb), nb / (na + nb)
     mean = lambda x, y: (wa * x.astype(np.float64) + wb * y.astype(np.float64)).astype(np.float32)
     aov = {k: mean(a.aovs[k], b.aovs[k]) for k in a.aovs}
@@ -342,7 +345,7 @@ def recover_albedo(plate: np.ndarray, camera: Camera, meshes: list[SurfaceMesh],
 
 def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None, *, spp: int = 256,
                     mode: str = "differential", albedo_iterations: int = 0, albedo_spp: int | None = None,
-                    albedo_seed: int | None = None, max_albedo_violation: float = 0.05,
+                    albedo_seed: int | None = None, max_albedo_violation: float = 0.2,
                     figure: bool = True) -> CompositeResult:
     """Composite the objects of *cs* into its plate; write the outputs to *out_dir* when given.
 
@@ -425,7 +428,7 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         rel = np.abs(R0[covered] - plate[covered]) / np.maximum(np.abs(plate[covered]), 1e-30)
         stats["plate_reproduction_median_rel"] = float(np.median(rel))
         stats["plate_reproduction_p99_rel"] = float(np.quantile(rel, 0.99))
-    stats["unconverged_pixels"] = int((np.abs(relnoise).max(-1) > 0.1).sum())
+    stats["firefly_pixels"] = int((np.abs(relnoise).max(-1) > 0.5).sum())
     if cs.truth:
         from iblkit.composite.metrics import truth_metrics
         stats["truth"] = truth_metrics(comp, albedo, cover, plate, cs.truth, relnoise=relnoise)
@@ -581,7 +584,8 @@ def downsample_scene(cs: CompositeScene, factor: int) -> CompositeScene:
 def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None = None, *, spp: int = 256,
                     mode: str = "differential", albedo_iterations: int = 0, points=None,
                     albedo_spp: int | None = None, figure: bool = True, seed: int = 0,
-                    max_depth: int | None = None, downsample: int = 1) -> CompositeResult:
+                    max_depth: int | None = None, downsample: int = 1, vanishing=None,
+                    albedo_seed: int | None = None, max_albedo_violation: float = 0.2) -> CompositeResult:
     """Everything from a shoot folder (layout in ``shared/data/README.md``).
 
     Assembles the probe (:func:`iblkit.capture.assemble_shoot`), recovers the
@@ -602,14 +606,15 @@ def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None
         raise IblkitError("the shoot has no scene file (camera, ground plane, objects)", path=scene_path)
     lighting = lighting_from_shoot(folder)
     cs = scene_from_dict(json.loads(scene_path.read_text()), base=folder, plate_path=plate_path,
-                         lighting=lighting, points=points, source=str(scene_path))
+                         lighting=lighting, points=points, source=str(scene_path), vanishing=vanishing)
     cs.seed = int(seed)
     if max_depth is not None:
         cs.max_depth = int(max_depth)
     cs.truth = truth_files(folder)
     cs = downsample_scene(cs, downsample)
     return composite_scene(cs, out_dir, spp=spp, mode=mode, albedo_iterations=albedo_iterations,
-                           albedo_spp=albedo_spp, figure=figure)
+                           albedo_spp=albedo_spp, figure=figure, albedo_seed=albedo_seed,
+                           max_albedo_violation=max_albedo_violation)
 
 
 def truth_files(folder) -> dict:
@@ -647,21 +652,94 @@ def _sun_result_probe_nosun(sr) -> np.ndarray:
     raise IblkitError("the sun stage returned no sun-free probe (probe_nosun)")
 
 
+def camera_from_vanishing_file(path, width: int, height: int) -> Camera:
+    """fSpy-style camera from a JSON file (see :func:`camera_from_vanishing_points`)::
+
+        {"lines_a": [[[x1, y1], [x2, y2]], [[x1, y1], [x2, y2]]], "axis_a": "x",
+         "lines_b": [[[x1, y1], [x2, y2]], [[x1, y1], [x2, y2]]], "axis_b": "z",
+         "origin_px": [x, y], "length_point_px": [x, y], "length_m": 1.0, "length_axis": "x"}
+    """
+    from iblkit.composite.camera import camera_from_vanishing_points
+    p = Path(path)
+    if not p.is_file():
+        raise IblkitError("vanishing-line file not found", path=p)
+    try:
+        v = json.loads(p.read_text())
+    except ValueError as e:
+        raise IblkitError(f"cannot parse: {e}", path=p) from None
+    keys = {"lines_a", "lines_b", "axis_a", "axis_b", "origin_px", "length_point_px", "length_m", "length_axis"}
+    for k in v:
+        if k not in keys:
+            raise IblkitError(f"unknown key {k!r}", path=p, hint=f"allowed: {', '.join(sorted(keys))}")
+    for k in ("lines_a", "lines_b", "origin_px", "length_point_px", "length_m"):
+        if k not in v:
+            raise IblkitError(f"missing key {k!r}", path=p)
+    try:
+        return camera_from_vanishing_points(v["lines_a"], v["lines_b"], width, height, axis_a=v.get("axis_a", "x"),
+                                            axis_b=v.get("axis_b", "z"), origin_px=v["origin_px"],
+                                            length_point_px=v["length_point_px"], length_m=float(v["length_m"]),
+                                            length_axis=v.get("length_axis"))
+    except IblkitError as e:
+        raise IblkitError(e.message, path=p, hint=e.hint) from None
+
+
 def scene_from_dict(d: dict, *, base, plate_path=None, lighting: Lighting | None = None, points=None,
-                    source: str | None = None) -> CompositeScene:
+                    source: str | None = None, vanishing=None) -> CompositeScene:
     """A composite scene from a dict: issue 4's scene schema plus the compositing keys.
 
     Keys: ``camera`` (or ``camera_points`` CSV), ``plate``, ``environment``
     (the probe *without* the sun, in plate units), ``sun`` (table or a
     sun.json path), ``ground_plane`` (an ``albedo`` plane), ``local_scene``
     (list of {type plane|polygon|mesh, mode albedo|radiance|distant, …}),
-    ``objects``, ``render`` {max_depth, seed}, ``composite`` {mode, spp,
-    albedo_iterations}.
+    ``objects``, ``area_lights``, ``render`` {max_depth, seed},
+    ``composite`` {mode, spp, albedo_iterations, albedo_spp}. Relative paths
+    resolve against *base* (the scene file's folder). An annotated example::
+
+        plate = "plate.exr"              # linear HDR, in the probe's units (DN/s)
+        sun = "sun/sun.json"             # from `iblkit sun` (probe frame), or a table:
+        # [sun] direction = [0.6, 0.57, 0.56], diameter_deg = 0.53, radiance = [7.1e10, 6.8e10, 6.1e10]
+        camera_points = "points.csv"     # optional: solve the camera (x_px, y_px, X, Y, Z)
+
+        [camera]                         # the plate camera (pinhole, box pixels)
+        position = [0.0, 1.2, 4.0]
+        look_at = [0.0, 0.4, 0.0]
+        up = [0.0, 1.0, 0.0]
+        vfov_deg = 40.0
+        width = 640
+        height = 360
+
+        [environment]                    # the probe WITHOUT the sun (sun/probe_nosun.exr)
+        file = "sun/probe_nosun.exr"
+        mapping = "mirrorball"           # or latlong / iblkit / blender / angular / cube …
+        rotation_deg = 0.0               # probe frame → world (about +Y, or a 3×3 matrix); turns the sun too
+
+        [ground_plane]                   # the local ground: albedo mode, patch around the objects
+        point = [0.0, 0.0, 0.0]
+        normal = [0.0, 1.0, 0.0]
+        # radius = 12.0                  # optional patch radius (m); default from the objects and sun
+
+        [[local_scene]]                  # more local surfaces
+        type = "polygon"                 # plane | polygon | mesh
+        mode = "radiance"                # albedo | radiance (billboard) | distant
+        vertices = [[-6, 0, -9.5], [6, 0, -9.5], [6, 7, -9.5], [-6, 7, -9.5]]
+
+        [[objects]]                      # issue 4's objects: mesh/sphere/rectangle/polygon + material
+        name = "mirror_sphere"
+        mesh = "objects/mirror_sphere.obj"
+        material = { type = "mirror", reflectivity = [0.9, 0.9, 0.9] }
+
+        [render]
+        max_depth = 10                   # = Cycles' 8 bounces
+
+        [composite]
+        mode = "differential"            # or "full"
+        spp = 256
+        albedo_iterations = 0
     """
     import difflib
     base = Path(base)
-    allowed = {"camera", "camera_points", "plate", "environment", "sun", "ground_plane", "local_scene",
-               "objects", "render", "composite", "area_lights"}
+    allowed = {"camera", "camera_points", "camera_vanishing", "plate", "environment", "sun", "ground_plane",
+               "local_scene", "objects", "render", "composite", "area_lights"}
     for k in d:
         if k.startswith("_"):
             continue
@@ -677,7 +755,12 @@ def scene_from_dict(d: dict, *, base, plate_path=None, lighting: Lighting | None
     H, W = plate.shape[:2]
     solve = None
     pts = points or (base / d["camera_points"] if "camera_points" in d else None)
-    if pts is not None:
+    vp = vanishing or (base / d["camera_vanishing"] if "camera_vanishing" in d else None)
+    if vp is not None and pts is not None:
+        raise IblkitError("give camera correspondences or vanishing lines, not both", path=source)
+    if vp is not None:
+        camera = camera_from_vanishing_file(vp, W, H)
+    elif pts is not None:
         cam_d = d.get("camera", {}) or {}
         vfov = cam_d.get("vfov_deg")
         solve = solve_camera_from_points(pts, int(cam_d.get("width", W)), int(cam_d.get("height", H)),
@@ -781,7 +864,7 @@ def load_composite_scene(path, points=None) -> CompositeScene:
 
 def composite_scene_file(path, out_dir=None, *, spp: int | None = None, mode: str | None = None,
                          albedo_iterations: int | None = None, points=None, figure: bool = True,
-                         downsample: int = 1) -> CompositeResult:
+                         downsample: int = 1, vanishing=None, max_albedo_violation: float = 0.2) -> CompositeResult:
     """``iblkit composite scene.toml``: a scene file that names the plate, probe, sun and local scene.
 
     Arguments given here override the file's ``[composite]`` table.
@@ -796,9 +879,9 @@ def composite_scene_file(path, out_dir=None, *, spp: int | None = None, mode: st
             m = difflib.get_close_matches(k, allowed, n=1)
             raise IblkitError(f"unknown key {k!r}", path=f"{path}: composite",
                               hint=f"did you mean {m[0]!r}?" if m else f"allowed: {', '.join(sorted(allowed))}")
-    cs = scene_from_dict(d, base=path.parent, points=points, source=str(path))
+    cs = scene_from_dict(d, base=path.parent, points=points, source=str(path), vanishing=vanishing)
     cs = downsample_scene(cs, downsample)
     return composite_scene(cs, out_dir, spp=int(spp or c.get("spp", 256)), mode=mode or c.get("mode", "differential"),
                            albedo_iterations=int(albedo_iterations if albedo_iterations is not None
                                                  else c.get("albedo_iterations", 0)),
-                           albedo_spp=c.get("albedo_spp"), figure=figure)
+                           albedo_spp=c.get("albedo_spp"), figure=figure, max_albedo_violation=max_albedo_violation)

@@ -77,7 +77,8 @@ def run_demo(out: str | Path, *, shoot: str | Path | None = None, spp: int | Non
     # 3. the composite
     if sh.plate_path is not None and sh.scene_path is not None:
         from iblkit.composite import composite_shoot
-        res = composite_shoot(shoot, out / "composite", spp=spp)
+        kwargs = {} if spp is None else {"spp": spp}
+        res = composite_shoot(shoot, out / "composite", **kwargs)
         summary["composite"] = res.summary() if hasattr(res, "summary") else {"out": str(out / "composite")}
         say(f"composite: {_rel(out / 'composite')}/composite.exr and .png, albedo.exr, irradiance.exr, figure.png")
     else:

@@ -81,6 +81,14 @@ def _oiio():
     return oiio
 
 
+def _short(err: str, lines: int = 3) -> str:
+    """A decoder's error text cut to its first lines (libtiff repeats one line per failed strip)."""
+    parts = [p for p in (err or "").strip().splitlines() if p.strip()]
+    if len(parts) <= lines:
+        return "; ".join(parts)
+    return "; ".join(parts[:lines]) + f" … ({len(parts) - lines} more lines)"
+
+
 def _check_readable(path: Path) -> None:
     if not path.exists():
         raise IblkitError("file not found", path=path, hint="check the path and spelling")
@@ -133,7 +141,7 @@ def read_header(path: str | os.PathLike) -> ImageInfo:
     oiio = _oiio()
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise IblkitError(f"cannot read image: {oiio.geterror().strip() or 'unknown format'}", path=path,
+        raise IblkitError(f"cannot read image: {_short(oiio.geterror()) or 'unknown format'}", path=path,
                           hint="the file may be truncated or not an image; re-export it")
     try:
         spec = inp.spec()
@@ -191,7 +199,7 @@ def load_image(path: str | os.PathLike, *, normalize: bool = False, subimage: in
     oiio = _oiio()
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise IblkitError(f"cannot read image: {oiio.geterror().strip() or 'unknown format'}", path=path,
+        raise IblkitError(f"cannot read image: {_short(oiio.geterror()) or 'unknown format'}", path=path,
                           hint="the file may be truncated or not an image; re-export it")
     try:
         if subimage:
@@ -204,7 +212,7 @@ def load_image(path: str | os.PathLike, *, normalize: bool = False, subimage: in
             want = "uint8" if bits <= 8 else "uint16"
         data = inp.read_image(subimage, 0, 0, spec.nchannels, want)
         if data is None:
-            raise IblkitError(f"cannot decode pixels: {inp.geterror().strip() or oiio.geterror().strip()}",
+            raise IblkitError(f"cannot decode pixels: {_short(inp.geterror() or oiio.geterror())}",
                               path=path, hint="the file is truncated or corrupt; re-export it")
         meta = {a.name: a.value for a in spec.extra_attribs}
         names = tuple(spec.channelnames)
@@ -212,7 +220,7 @@ def load_image(path: str | os.PathLike, *, normalize: bool = False, subimage: in
         inp.close()
     err = oiio.geterror()
     if err and "truncat" in err.lower():
-        raise IblkitError(f"cannot decode pixels: {err.strip()}", path=path)
+        raise IblkitError(f"cannot decode pixels: {_short(err)}", path=path)
     if want != "float":
         pixels = np.asarray(data)
         if pixels.ndim == 2:
@@ -270,6 +278,10 @@ def atomic_output(path: str | os.PathLike, *, suffix: str | None = None):
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix, dir=path.parent)
     os.close(fd)
+    # mkstemp makes the file private (0600); give the output the usual umask permissions
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
     try:
         yield Path(tmp)
         os.replace(tmp, path)
@@ -280,13 +292,15 @@ def atomic_output(path: str | os.PathLike, *, suffix: str | None = None):
 
 
 def write_image(path: str | os.PathLike, pixels: np.ndarray, *, half: bool = False,
-                metadata: dict | None = None, compression: str = "zip") -> Path:
+                metadata: dict | None = None, compression: str = "zip", bits: int | None = None) -> Path:
     """Write *pixels* (H, W[, C]) atomically; the format follows the extension.
 
     Float formats (.exr/.hdr/.pfm) store the values as they are (``half`` for
     16-bit OpenEXR). Integer formats expect values in [0, 1] (clipped) and are
-    written as 8-bit (PNG/JPEG) or 16-bit (TIFF) code values. ``metadata`` adds
-    attributes (e.g. ``{"envmap": "latlong"}`` for OpenEXR).
+    written as 8-bit (PNG/JPEG) or 16-bit (TIFF) code values; *bits* picks
+    another depth where the format has it: TIFF 8, 16 or 32 (32 = float, values
+    as they are), PNG 8 or 16. ``metadata`` adds attributes (e.g.
+    ``{"envmap": "latlong"}`` for OpenEXR).
     """
     path = Path(path)
     ext = path.suffix.lower()
@@ -314,8 +328,16 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, half: bool = Fal
         fmt = oiio.HALF if half else oiio.FLOAT
         data = arr
     else:
-        fmt = oiio.UINT16 if ext in (".tif", ".tiff") else oiio.UINT8
-        data = np.clip(np.nan_to_num(arr, nan=0.0), 0.0, 1.0)
+        depth = bits or (16 if ext in (".tif", ".tiff") else 8)
+        allowed = {".tif": (8, 16, 32), ".tiff": (8, 16, 32), ".png": (8, 16)}.get(ext, (8,))
+        if depth not in allowed:
+            raise IblkitError(f"'{ext}' files cannot hold {depth}-bit samples", path=path,
+                              hint="bit depths: " + ", ".join(map(str, allowed)))
+        if depth == 32:
+            fmt, data = oiio.FLOAT, arr
+        else:
+            fmt = oiio.UINT16 if depth == 16 else oiio.UINT8
+            data = np.clip(np.nan_to_num(arr, nan=0.0), 0.0, 1.0)
     spec = oiio.ImageSpec(w, h, c, fmt)
     if c in (3, 4):
         spec.channelnames = ("R", "G", "B", "A")[:c]

@@ -38,8 +38,9 @@ def _metadata(raw) -> dict:
     meta: dict = {}
     other = getattr(raw, "other", None)
     if other is not None:
-        if getattr(other, "shutter", 0) and other.shutter > 0:
-            meta["ExposureTime"] = float(other.shutter)
+        shutter = getattr(other, "shutter_speed", None) or getattr(other, "shutter", None)  # rawpy ≥ / < 0.26
+        if shutter and shutter > 0:
+            meta["ExposureTime"] = float(shutter)
         if getattr(other, "aperture", 0) and other.aperture > 0:
             meta["FNumber"] = float(other.aperture)
         if getattr(other, "iso_speed", 0) and other.iso_speed > 0:

@@ -1,7 +1,6 @@
 """The renderer's public API: ``load_scene``, ``render``, ``write_render``."""
 from __future__ import annotations
 
-import copy
 import os
 import time
 from dataclasses import dataclass, field
@@ -14,6 +13,8 @@ from iblkit.render.schema import read_scene_file, validate_scene
 
 DEFAULT_AOVS = ("albedo", "normal", "depth", "mask")
 KNOWN_AOVS = ("albedo", "normal", "depth", "mask")
+DEFAULT_SPP = 64
+MAX_BUDGET_SPP = 1 << 20
 
 
 @dataclass
@@ -55,8 +56,8 @@ class RenderResult:
 
     aovs: ``albedo`` (H, W, 3), ``normal`` (H, W, 3, world frame, first hit), ``depth``
     (H, W, distance along the camera ray in metres, 0 on the background), ``mask`` (H, W, K)
-    per-object coverage in ``object_names`` order, and ``mask.<name>`` (H, W) for each
-    object. ``spp`` is the number of samples per pixel actually taken.
+    per-object coverage in ``object_names`` order, ``mask.<name>`` (H, W) for each
+    object, and ``index`` (H, W int32: the object covering most of the pixel, −1 = none). ``spp`` is the number of samples per pixel actually taken.
     """
 
     image: np.ndarray
@@ -138,8 +139,8 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
 
     spp : samples per pixel (default: the scene's ``render.spp``). With a time budget it is
         the most that will be taken.
-    seed : base seed; pass k uses seed·2**16 + k, so identical (spp, seed) give identical
-        images, and a budget run is a prefix of the fixed-spp run.
+    seed : base seed; pass k gets its own sampler seed (``_pass_seed``), so identical
+        (spp, seed) give identical images, and a budget run is a prefix of the fixed-spp run.
     time_budget : seconds; passes of ``render.pass_spp`` samples run until the next one would
         exceed it (at least one pass).
     aovs : any of "albedo", "normal", "depth", "mask" (first camera hit; mask = coverage).
@@ -163,7 +164,9 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     r = sc.spec["render"]
     mscene, integ, names = build_mitsuba_scene(sc, aovs)
     base_scene._env_cache = sc._env_cache          # a Scene reused across renders loads its probe once
-    total, budget = r["spp"], r["time_budget"]
+    budget = r["time_budget"]
+    # spp: given, else 64; with a time budget it is a cap (default: run until the budget is spent)
+    total = r["spp"] if r["spp"] is not None else (MAX_BUDGET_SPP if budget is not None else DEFAULT_SPP)
     cam = sc.spec["camera"]
     npix = cam["crop"][2] * cam["crop"][3] if cam.get("crop") else cam["width"] * cam["height"]
     # passes of ≥ pass_spp samples and about 4M samples (small crops: fewer, larger passes);
@@ -173,11 +176,12 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     acc = None
     taken = 0
     t0 = time.perf_counter()
-    with progress.bar(total=total, desc="render", unit="spp") as bar:
+    bar_total = None if (budget is not None and r["spp"] is None) else total
+    with progress.bar(total=bar_total, desc="render", unit="spp") as bar:
         for k in range(n_pass):
             n = min(per_pass, total - taken)
             tp = time.perf_counter()
-            img = mi.render(mscene, integrator=integ, spp=n, seed=r["seed"] * 65536 + k)
+            img = mi.render(mscene, integrator=integ, spp=n, seed=_pass_seed(r["seed"], k))
             arr = np.array(img, dtype=np.float64)
             acc = arr * n if acc is None else acc + arr * n
             taken += n
@@ -206,9 +210,17 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
         res_aovs["mask"] = np.ascontiguousarray(m)
         for i, nm in enumerate(names):
             res_aovs[f"mask.{nm}"] = np.ascontiguousarray(m[..., i])
+        # the object covering most of each pixel, as an index into object_names (−1: none)
+        idx = np.argmax(m, axis=-1).astype(np.int32) if len(names) else np.zeros(m.shape[:2], np.int32)
+        res_aovs["index"] = np.where(m.max(axis=-1, initial=0.0) > 0, idx, -1).astype(np.int32)
         c += len(names)
     return RenderResult(image=image, aovs=res_aovs, object_names=list(names), spp=taken,
                         seed=r["seed"], passes=k + 1, seconds=seconds, variant=mi.variant())
+
+
+def _pass_seed(seed: int, k: int) -> int:
+    """Mitsuba's 32-bit sampler seed of pass k (a fixed mix: distinct passes, distinct seeds)."""
+    return (int(seed) * 2654435761 + k * 97 + 1) % (1 << 32)
 
 
 def write_render(result: RenderResult, path, *, preview=None, aovs: bool = True,
@@ -229,15 +241,10 @@ def write_render(result: RenderResult, path, *, preview=None, aovs: bool = True,
             if name == "mask":
                 continue
             p = path.with_name(f"{path.stem}.{name}{path.suffix}")
-            a = arr if arr.ndim == 3 else arr[..., None]
+            a = (arr if arr.ndim == 3 else arr[..., None]).astype(np.float32)
             write_image(p, np.ascontiguousarray(a, np.float32))
             written.append(str(p))
     if preview is not None:
         write_preview(preview, result.image)
         written.append(str(preview))
     return written
-
-
-def scene_copy(scene) -> dict:
-    """A deep copy of a scene dict (numpy arrays shared), for callers that edit scenes."""
-    return copy.deepcopy(scene)

@@ -268,7 +268,7 @@ def build_mitsuba_scene(scene, aovs=()):
             bmp = scene._bitmap_cache.get(ck)
             if bmp is None:
                 img = scene.environment_image()
-                bmp = _env.to_mitsuba_bitmap(img, env["mapping"], env.get("convention", "iblkit"),
+                bmp = _env.to_mitsuba_bitmap(img, env["mapping"], env.get("convention"),
                                              env.get("resolution"), source=scene.describe("environment.file"))
                 scene._bitmap_cache[ck] = bmp
             if env["strength"] > 0 and bmp.max() > 0:

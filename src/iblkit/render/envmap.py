@@ -30,7 +30,7 @@ def mitsuba_texel_directions(h: int, w: int) -> np.ndarray:
     return np.stack(np.broadcast_arrays(st * np.sin(phi)[None], ct, -st * np.cos(phi)[None]), axis=-1)
 
 
-def to_mitsuba_bitmap(image: np.ndarray, mapping: str, convention: str = "iblkit",
+def to_mitsuba_bitmap(image: np.ndarray, mapping: str, convention: str | None = None,
                       resolution: int | None = None, source: str = "environment.file") -> np.ndarray:
     """Resample a probe (any supported mapping) onto Mitsuba's ``envmap`` grid, (H_m, W_m, 3).
 
@@ -53,10 +53,14 @@ def to_mitsuba_bitmap(image: np.ndarray, mapping: str, convention: str = "iblkit
         fmt, conv = ("octahedral", "pbrt") if mapping == "pbrt" else ("latlong", mapping)
     else:
         fmt, conv = mapping, convention
+    if fmt == "latlong" and conv in (None, "iblkit") and mapping == "latlong":
+        conv = "iblkit"
     if fmt == "latlong" and conv == "mitsuba":
         return img                                   # already Mitsuba's grid
     h, w = img.shape[:2]
-    if fmt == "latlong":
+    if fmt == "latlong" and conv == "openexr":
+        hm, wm = 2 * h - 1, w                        # rows on the poles too: centres + midpoints
+    elif fmt == "latlong":
         hm, wm = 2 * h + 1, w                        # exact: see module docstring
     else:
         n = resolution or max(64, min(4096, 2 * int(math.sqrt(h * w / 2))))
@@ -72,24 +76,18 @@ def to_mitsuba_bitmap(image: np.ndarray, mapping: str, convention: str = "iblkit
 
 
 def rotation_matrix(rot) -> np.ndarray:
-    """``environment.rotation_deg`` → 3×3 rotation probe frame → world.
+    """``environment.rotation_deg`` → 3×3 rotation probe frame → world (radiance seen along d
+    in the probe is seen along R d in the world).
 
-    A number is an angle about +Y (right-handed: +X turns toward −Z); three numbers are
-    XYZ Euler angles in degrees (x applied first); a 3×3 matrix is used as it is.
+    A number is a yaw about +Y (right-handed: the front −Z swings toward −X); three numbers
+    are (yaw, pitch, roll) in degrees and a 3×3 matrix is used as it is — both exactly as
+    :func:`iblkit.probe.as_rotation` reads them, so a rotation means the same in every stage.
     """
+    from iblkit import probe
     r = np.asarray(rot, dtype=np.float64)
-    if r.shape == (3, 3):
-        return r
-    ang = np.radians(np.broadcast_to(r, (3,)) if r.shape == (3,) else np.array([0.0, float(r), 0.0]))
-
-    def R(axis, a):
-        c, s = math.cos(a), math.sin(a)
-        m = np.eye(3)
-        i, j = [(1, 2), (2, 0), (0, 1)][axis]
-        m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
-        return m
-
-    return R(2, ang[2]) @ R(1, ang[1]) @ R(0, ang[0])
+    if r.ndim == 0:
+        return probe.rotation_matrix(float(r), 0.0, 0.0)
+    return probe.as_rotation(r)
 
 
 def paint_disk(image: np.ndarray, direction, diameter_deg: float, radiance, convention="iblkit",

@@ -322,7 +322,6 @@ def _make_class(mi_module):
                 alb = bsdf.eval_diffuse_reflectance(si, valid)
                 ctx = mi.BSDFContext()
                 # delta lobes have no diffuse reflectance: report their specular weight
-                wo_mirror = mi.Vector3f(-si.wi.x, -si.wi.y, si.wi.z)
                 delta = mi.has_flag(bsdf.flags(), mi.BSDFFlags.Delta) & \
                     ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
                 bs, bw = bsdf.sample(ctx, si, 0.0, mi.Point2f(0.5, 0.5), valid & delta)

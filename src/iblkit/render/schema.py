@@ -269,8 +269,14 @@ def _environment(e, base, src):
     if isinstance(rot, (list, tuple, np.ndarray)):
         r = np.asarray(rot, dtype=np.float64)
         if r.shape not in ((3,), (3, 3)) or not np.all(np.isfinite(r)):
-            raise _err("must be an angle about +Y, [rx, ry, rz] degrees (XYZ order) or a 3×3 matrix",
+            raise _err("must be a yaw about +Y, [yaw, pitch, roll] degrees or a 3×3 rotation matrix",
                        "environment.rotation_deg", src)
+        if r.shape == (3, 3):
+            from iblkit import probe
+            try:
+                probe.as_rotation(r)
+            except IblkitError as err:
+                raise _err(err.message, "environment.rotation_deg", src, err.hint) from None
         out["rotation"] = r.tolist()
     else:
         out["rotation"] = num(rot, "environment.rotation_deg", src)
@@ -283,8 +289,17 @@ def _environment(e, base, src):
         raise _err("missing (an environment image, or 'constant')", "environment.file", src)
     out["file"] = resolve(e["file"], base, "environment.file", src)
     out["mapping"] = choice(e.get("mapping", "iblkit"), MAPPINGS, "environment.mapping", src)
-    out["convention"] = choice(e.get("convention", "iblkit"), LATLONG_CONVENTIONS + ("pbrt",),
-                               "environment.convention", src)
+    conv = e.get("convention")
+    if conv is not None:
+        if out["mapping"] not in PROBE_FORMATS:
+            raise _err(f"'{out['mapping']}' is already a lat-long convention; 'convention' is for formats "
+                       f"({', '.join(PROBE_FORMATS)})", "environment.convention", src)
+        from iblkit import probe
+        try:
+            probe.resolve(out["mapping"], conv)
+        except IblkitError as err:
+            raise _err(err.message, "environment.convention", src, err.hint) from None
+    out["convention"] = conv
     if "resolution" in e:
         out["resolution"] = num(e["resolution"], "environment.resolution", src, lo=4, hi=16384, integer=True)
     return out
@@ -337,7 +352,7 @@ def _lights_file(spec, base, src):
         except Exception as e:  # noqa: BLE001
             raise IblkitError(f"cannot read lights file: {e}", path=p) from None
         lbase = Path(p).parent
-    check_keys(d, {"format", "lights", "residual_map", "convention", "meta", "method"}, "lights", p)
+    check_keys(d, {"format", "lights", "residual_map", "convention", "method", "source_image"}, "lights", p)
     fmt = d.get("format", "iblkit-lights/1")
     if fmt != "iblkit-lights/1":
         raise _err(f"unsupported format {fmt!r}", "lights.format", p, "expected 'iblkit-lights/1'")
@@ -345,7 +360,7 @@ def _lights_file(spec, base, src):
     for i, L in enumerate(d.get("lights", [])):
         w = f"lights[{i}]"
         check_keys(L, {"type", "direction", "solid_angle", "radiance", "irradiance", "illum", "name",
-                       "pixels", "weight", "color", "power"}, w, p)
+                       "label", "pixels"}, w, p)
         choice(L.get("type", "disk"), ("disk",), f"{w}.type", p)
         omega = num(L.get("solid_angle", 0), f"{w}.solid_angle", p, lo=0, hi=2 * math.pi, lo_open=True)
         omc = omega / (2 * math.pi)
@@ -589,7 +604,8 @@ def _area_light(a, base, src, where) -> dict:
 
 def _render(r, src) -> dict:
     check_keys(r, RENDER_KEYS, "render", src)
-    out = {"spp": num(r.get("spp", 64), "render.spp", src, lo=1, hi=2 ** 24, integer=True),
+    out = {"spp": None if r.get("spp") is None else num(r["spp"], "render.spp", src, lo=1, hi=2 ** 24,
+                                                         integer=True),
            "max_depth": num(r.get("max_depth", 10), "render.max_depth", src, lo=-1, hi=1024, integer=True),
            "seed": num(r.get("seed", 0), "render.seed", src, lo=0, hi=2 ** 31 - 1, integer=True),
            "rr_depth": num(r.get("rr_depth", 5), "render.rr_depth", src, lo=1, hi=1024, integer=True),

@@ -16,28 +16,35 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from iblkit.probe import mirrorball_direction, mirrorball_solid_angles, mirrorball_uv, mirrorball_uv_to_pixel
+from iblkit.probe import mirrorball_direction, mirrorball_uv, mirrorball_uv_to_pixel
 
 
 # -------------------------------------------------------------------------------------------------
 # regions
 
-def saturated_plateau(probe: np.ndarray, *, rtol: float = 1e-6, min_pixels: int = 2) -> np.ndarray:
+def saturated_plateau(probe: np.ndarray, *, rtol: float = 1e-6, min_pixels: int = 2,
+                      min_contrast: float = 10.0) -> np.ndarray:
     """Pixels of an HDR probe (H, W, C) stuck at its clip level, (H, W) bool.
 
     Without a never-recorded mask from assembly the clipped sun shows as a
     *plateau*: several pixels sharing a channel's maximum value (clipped
     pixels of an assembled HDR are equal to float rounding, hence the tight
-    ``rtol``). An unclipped maximum is a single pixel and gives an empty mask.
+    ``rtol``) and lying at least ``min_contrast`` times above the median. An
+    unclipped maximum is a single pixel and gives an empty mask.
     """
     p = np.asarray(probe, dtype=np.float64)
     p = np.where(np.isfinite(p), p, -np.inf)
     out = np.zeros(p.shape[:2], dtype=bool)
     for c in range(min(3, p.shape[2])):
-        top = p[..., c].max()
-        if not np.isfinite(top) or top <= 0:
+        ch = p[..., c]
+        top = ch.max()
+        positive = ch[ch > 0]
+        if not np.isfinite(top) or top <= 0 or positive.size == 0:
             continue
-        plateau = p[..., c] >= top * (1.0 - rtol)
+        # a clip level lies far above the typical radiance (the sun: 10⁴–10⁵ times); a flat image has none
+        if top < min_contrast * np.median(positive):
+            continue
+        plateau = ch >= top * (1.0 - rtol)
         if plateau.sum() >= min_pixels:
             out |= plateau
     return out
@@ -49,14 +56,17 @@ def saturated_regions(mask: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 def mirrorball_centroid(region: np.ndarray) -> tuple[float, float]:
-    """Solid-angle-weighted centre (u, v) of a region (N, N) bool of a mirror-ball image."""
+    """Solid-angle-weighted centre (u, v) of a region (N, N) bool of a mirror-ball image.
+
+    The mirror-ball map is equal-area (dΩ = 4 du dv), so every pixel weighs
+    the same (the partial coverage of rim pixels is neglected: a sun on the
+    very rim is behind the ball).
+    """
     n = region.shape[0]
-    w = mirrorball_solid_angles(n) * region
-    rows, cols = np.nonzero(w)
-    ww = w[rows, cols]
+    rows, cols = np.nonzero(region)
     u = 2.0 * (cols + 0.5) / n - 1.0
     v = 1.0 - 2.0 * (rows + 0.5) / n
-    return float((u * ww).sum() / ww.sum()), float((v * ww).sum() / ww.sum())
+    return float(u.mean()), float(v.mean())
 
 
 def centroid_direction(region: np.ndarray) -> np.ndarray:
@@ -70,6 +80,13 @@ def centroid_direction(region: np.ndarray) -> np.ndarray:
 
 # -------------------------------------------------------------------------------------------------
 # disk footprint
+
+def _pixel_uv(row, col, n):
+    u = 2.0 * (col + 0.5) / n - 1.0
+    v = 1.0 - 2.0 * (row + 0.5) / n
+    r = math.hypot(u, v)
+    return (u, v) if r < 1.0 else (u / r * (1 - 1e-9), v / r * (1 - 1e-9))
+
 
 def _pixel_to_direction(x, y, n):
     u = 2.0 * (np.asarray(x) + 0.5) / n - 1.0
@@ -105,6 +122,22 @@ def disk_footprint(direction, diameter_deg: float, n: int, rows: np.ndarray, col
     return (touched | inside).reshape(np.asarray(direction).shape[:-1] + (cols.size,))
 
 
+#: coverage thresholds (in 36ths of a pixel) tried when the sun's edge pixels were recorded
+_COVERAGE_LEVELS = np.array([1, 2, 3, 5, 8, 12, 17, 24, 30])
+
+
+def disk_coverage_counts(direction, diameter_deg: float, n: int, rows: np.ndarray, cols: np.ndarray,
+                         *, supersample: int = 6) -> np.ndarray:
+    """How many of ``supersample``² sub-pixel points of each pixel (rows, cols) lie in the disk, int (C, P)."""
+    s = np.asarray(direction, dtype=np.float64).reshape(-1, 3)
+    a = math.radians(diameter_deg) / 2.0
+    off = (np.arange(supersample) + 0.5) / supersample - 0.5
+    ox, oy = np.meshgrid(off, off)
+    pd = _pixel_to_direction(cols[:, None] + ox.ravel(), rows[:, None] + oy.ravel(), n).reshape(-1, 3)
+    hit = (s @ pd.T) >= math.cos(a)
+    return hit.reshape(s.shape[0], cols.size, -1).sum(axis=2)
+
+
 @dataclass
 class FootprintFit:
     """Result of :func:`disk_footprint_fit` for one saturated region."""
@@ -116,6 +149,7 @@ class FootprintFit:
     relative_mismatch: float       # mismatch / (pixels + footprint_pixels)
     uncertainty_deg: float         # posterior standard deviation of the centre (degrees)
     pixel_rc: tuple = field(default=(0.0, 0.0))  # refined centre, (row, col)
+    coverage_threshold: float = 0.0  # pixels saturate above this covered fraction (0: when touched)
     candidates: np.ndarray | None = field(default=None, repr=False)  # candidate centres (C, 3)
     candidate_mismatch: np.ndarray | None = field(default=None, repr=False)  # (C,)
 
@@ -132,8 +166,8 @@ def _footprint_radius_px(direction, diameter_deg: float, n: int) -> float:
 
 
 def disk_footprint_fit(region: np.ndarray, diameter_deg: float, *, ignore: np.ndarray | None = None,
-                       search_px: float = 1.5, step_px: float = 0.1,
-                       flip_probability: float = 0.05) -> FootprintFit:
+                       search_px: float = 1.5, step_px: float = 0.1, flip_probability: float = 0.05,
+                       coverage_threshold: bool = False) -> FootprintFit:
     """Refine the centre of a saturated region (N, N) bool by fitting the footprint of a disk sun.
 
     For candidate centres on a ``step_px`` grid within ``search_px`` of the
@@ -145,6 +179,11 @@ def disk_footprint_fit(region: np.ndarray, diameter_deg: float, *, ignore: np.nd
     is p^mismatch / (1−p)^…; the estimate is the posterior mean centre. A region
     a disk of this size cannot make (a one-pixel glint, a large bright window)
     keeps a large relative mismatch.
+
+    With ``coverage_threshold`` the footprint is instead the pixels covered by
+    more than a fraction τ of the disk, τ fitted per candidate from a few
+    levels (a large or dim disk whose edge pixels were recorded, only its
+    interior saturating).
     """
     n = region.shape[0]
     c0 = centroid_direction(region)
@@ -168,11 +207,22 @@ def disk_footprint_fit(region: np.ndarray, diameter_deg: float, *, ignore: np.nd
         cand = _pixel_to_direction(cx, cy, n)
         mism = np.empty(cand.shape[0], dtype=np.int64)
         fp = np.empty(cand.shape[0], dtype=np.int64)
-        chunk = max(1, int(2e6 // max(1, wr.size * 32)))
+        lev = np.zeros(cand.shape[0], dtype=np.int64)
+        chunk = max(1, int(2e6 // max(1, wr.size * 36)))
         for i in range(0, cand.shape[0], chunk):
-            t = disk_footprint(cand[i:i + chunk], diameter_deg, n, wr, wc)
-            mism[i:i + chunk] = ((t != observed) & care).sum(axis=1)
-            fp[i:i + chunk] = (t & care).sum(axis=1)
+            if not coverage_threshold:
+                t = disk_footprint(cand[i:i + chunk], diameter_deg, n, wr, wc)
+                mism[i:i + chunk] = ((t != observed) & care).sum(axis=1)
+                fp[i:i + chunk] = (t & care).sum(axis=1)
+                continue
+            cnt = disk_coverage_counts(cand[i:i + chunk], diameter_deg, n, wr, wc)
+            t = cnt[:, None, :] > _COVERAGE_LEVELS[None, :, None]                  # (c, levels, P)
+            mm = ((t != observed) & care).sum(axis=2)
+            j = np.argmin(mm, axis=1)
+            mism[i:i + chunk] = mm[np.arange(mm.shape[0]), j]
+            fp[i:i + chunk] = (t[np.arange(mm.shape[0]), j] & care).sum(axis=1)
+            lev[i:i + chunk] = _COVERAGE_LEVELS[j]
+        evaluate.levels = lev
         best = int(mism.min())
         p = flip_probability
         w = (p / (1.0 - p)) ** (mism - best).astype(np.float64)
@@ -185,9 +235,11 @@ def disk_footprint_fit(region: np.ndarray, diameter_deg: float, *, ignore: np.nd
     spread = float(np.sqrt((w * ((cx - xm) ** 2 + (cy - ym) ** 2)).sum()))
     half = min(search_px, max(3.0 * spread, 2.0 * step_px))
     fine = max(step_px / 5.0, half / 15.0)
+    lev = evaluate.levels
     cx2, cy2, cand2, mism2, fp2, best2, w2 = evaluate(xm, ym, half, fine)
     if best2 <= best:
         cx, cy, cand, mism, fp, best, w = cx2, cy2, cand2, mism2, fp2, best2, w2
+        lev = evaluate.levels
     xm, ym = float((cx * w).sum()), float((cy * w).sum())
     d = _pixel_to_direction(xm, ym, n)
     ang = np.degrees(np.arccos(np.clip(cand @ d, -1.0, 1.0)))
@@ -196,6 +248,7 @@ def disk_footprint_fit(region: np.ndarray, diameter_deg: float, *, ignore: np.nd
     return FootprintFit(direction=d, centroid_direction=c0, pixels=int(region.sum()),
                         footprint_pixels=int(fp[i_best]), mismatch=best,
                         relative_mismatch=best / max(1, int(region.sum()) + int(fp[i_best])),
+                        coverage_threshold=float(lev[i_best]) / 36.0 if coverage_threshold else 0.0,
                         uncertainty_deg=unc, pixel_rc=(ym, xm), candidates=cand, candidate_mismatch=mism)
 
 
@@ -225,7 +278,10 @@ def detect_sun(never_recorded: np.ndarray, diameter_deg: float, *, max_regions: 
     :func:`disk_footprint_fit`. The sun is the region with the smallest
     relative mismatch (ties: the larger), accepted if that is at most
     ``accept_small`` — or ``accept_large`` when the region is at least as big
-    as the disk's footprint (blooming can only enlarge it). Small glints
+    as the disk's footprint (blooming can only enlarge it). If none passes,
+    regions of ≥ 5 px are refitted with a fitted coverage threshold (a large
+    or dim disk whose edge pixels were recorded) and accepted up to
+    ``accept_large``. Small glints
     that no disk of ``diameter_deg`` could make are rejected, and if nothing
     qualifies the result says no sun was found (pass a direction instead).
     """
@@ -238,8 +294,19 @@ def detect_sun(never_recorded: np.ndarray, diameter_deg: float, *, max_regions: 
     sizes = ndimage.sum_labels(np.ones_like(labels), labels, index=np.arange(1, count + 1))
     order = np.argsort(-sizes, kind="stable")[:max_regions] + 1
     regions, fits = [], {}
+    n = mask.shape[0]
     for lab in order:
         region = labels == lab
+        rows, cols = np.nonzero(region)
+        rc = mirrorball_direction(*_pixel_uv(rows.mean(), cols.mean(), n))
+        biggest = math.pi * (_footprint_radius_px(rc, diameter_deg, n) + 1.5) ** 2
+        if rows.size > 4.0 * biggest:
+            # far more pixels than any footprint of this disk: a clipped sky or window, not the sun
+            regions.append({"label": int(lab), "pixels": int(rows.size), "footprint_pixels": None,
+                            "mismatch": None, "relative_mismatch": 1.0,
+                            "pixel_rc": [round(float(rows.mean()), 3), round(float(cols.mean()), 3)],
+                            "direction": [round(float(x), 6) for x in rc]})
+            continue
         fit = disk_footprint_fit(region, diameter_deg, ignore=mask & ~region)
         fits[int(lab)] = fit
         regions.append({"label": int(lab), "pixels": fit.pixels, "footprint_pixels": fit.footprint_pixels,
@@ -247,8 +314,45 @@ def detect_sun(never_recorded: np.ndarray, diameter_deg: float, *, max_regions: 
                         "pixel_rc": [round(fit.pixel_rc[0], 3), round(fit.pixel_rc[1], 3)],
                         "direction": [round(float(x), 6) for x in fit.direction]})
     best = min(regions, key=lambda r: (r["relative_mismatch"], -r["pixels"]))
+    if best["label"] not in fits:
+        for r in regions:
+            r["chosen"] = False
+        return SunDetection(False, None, None, None, labels, regions,
+                            f"{count} saturated region(s), all far larger than a {diameter_deg}° disk")
     fit = fits[best["label"]]
     limit = accept_large if fit.pixels >= fit.footprint_pixels else accept_small
+    if 0 < fit.mismatch and fit.pixels >= 5 and fit.relative_mismatch <= limit:
+        # imperfect: perhaps the edge pixels were recorded; a fitted coverage threshold may explain it
+        region = labels == best["label"]
+        f2 = disk_footprint_fit(region, diameter_deg, ignore=mask & ~region, coverage_threshold=True)
+        if f2.mismatch < fit.mismatch:
+            fit = fits[best["label"]] = f2
+            best.update({"footprint_pixels": f2.footprint_pixels, "mismatch": f2.mismatch,
+                         "relative_mismatch": round(f2.relative_mismatch, 4),
+                         "coverage_threshold": round(f2.coverage_threshold, 3),
+                         "pixel_rc": [round(f2.pixel_rc[0], 3), round(f2.pixel_rc[1], 3)],
+                         "direction": [round(float(x), 6) for x in f2.direction]})
+    if fit.relative_mismatch > limit:
+        # second chance for a disk whose edge pixels were recorded (large or dim sun): only pixels
+        # covered by more than a fraction τ saturated. Only regions of ≥ 5 px, so that a glint cannot
+        # pass as the core of a small disk.
+        alt = {}
+        for r in regions:
+            if r["label"] in fits and r["pixels"] >= 5:
+                region = labels == r["label"]
+                alt[r["label"]] = disk_footprint_fit(region, diameter_deg, ignore=mask & ~region,
+                                                     coverage_threshold=True)
+        if alt:
+            lab, f2 = min(alt.items(), key=lambda kv: (kv[1].relative_mismatch, -kv[1].pixels))
+            if f2.relative_mismatch <= accept_large:
+                fit, fits[lab] = f2, f2
+                best = next(r for r in regions if r["label"] == lab)
+                best.update({"footprint_pixels": f2.footprint_pixels, "mismatch": f2.mismatch,
+                             "relative_mismatch": round(f2.relative_mismatch, 4),
+                             "coverage_threshold": round(f2.coverage_threshold, 3),
+                             "pixel_rc": [round(f2.pixel_rc[0], 3), round(f2.pixel_rc[1], 3)],
+                             "direction": [round(float(x), 6) for x in f2.direction]})
+                limit = accept_large
     for r in regions:
         r["chosen"] = r is best and fit.relative_mismatch <= limit
     if fit.relative_mismatch > limit:
@@ -258,7 +362,9 @@ def detect_sun(never_recorded: np.ndarray, diameter_deg: float, *, max_regions: 
     return SunDetection(True, fit.direction, fit.centroid_direction, best["label"], labels, regions,
                         f"region {best['label']} of {count}: {fit.pixels} px at (row, col) "
                         f"({fit.pixel_rc[0]:.2f}, {fit.pixel_rc[1]:.2f}), a {diameter_deg}° disk "
-                        f"footprint fits with {fit.mismatch} mismatched px (±{fit.uncertainty_deg:.3f}°)",
+                        f"footprint fits with {fit.mismatch} mismatched px (±{fit.uncertainty_deg:.3f}°)"
+                        + (f", saturating above {100 * fit.coverage_threshold:.0f} % coverage"
+                           if fit.coverage_threshold > 0 else ""),
                         fit=fit)
 
 

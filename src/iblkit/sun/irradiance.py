@@ -14,6 +14,7 @@ several per cent near a bright source.
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -50,6 +51,12 @@ def _parallel(fn, items) -> None:
                 f.result()
 
 
+def _clean_coverage(n: int) -> np.ndarray:
+    """Pixel coverage of the unit disk with the closed form's rounding (±1e-16) snapped to 0 and 1."""
+    cov = mirrorball_coverage(n)
+    return np.where(cov < 1e-9, 0.0, np.where(cov > 1.0 - 1e-9, 1.0, cov))
+
+
 def diffuse_sphere_normals(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Normals (n, n, 3) at the pixel centres of an n×n diffuse-sphere image and its coverage (n, n).
 
@@ -61,10 +68,30 @@ def diffuse_sphere_normals(n: int) -> tuple[np.ndarray, np.ndarray]:
     scale = np.where(r > 1.0, 1.0 / np.maximum(r, 1e-300), 1.0)
     u, v = u * scale, v * scale
     nz = np.sqrt(np.maximum(0.0, 1.0 - u * u - v * v))
-    return np.stack([u, v, nz], axis=-1), mirrorball_coverage(n)
+    return np.stack([u, v, nz], axis=-1), _clean_coverage(n)
+
+
+@functools.lru_cache(maxsize=4)
+def _mirrorball_pixel_directions(n: int, rim_supersample: int) -> tuple[np.ndarray, np.ndarray]:
+    d, sa = _pixel_directions(n, rim_supersample)
+    d.flags.writeable = False
+    sa.flags.writeable = False
+    return d, sa
 
 
 def mirrorball_pixel_directions(n: int, *, rim_supersample: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Mean directions (n, n, 3) of the pixels of an n×n mirror ball and their exact solid angles (n, n).
+
+    Solid angles are 16/n² sr × the pixel's coverage of the ball (zero
+    outside). Near the rim the map is strongly non-linear (the last ring of
+    pixels spans tens of degrees around −Z), so pixels within 8 px of the rim
+    get the normalised mean direction of ``rim_supersample``² sub-pixel samples
+    on the ball instead of the direction of their centre. Cached; read-only.
+    """
+    return _mirrorball_pixel_directions(int(n), int(rim_supersample))
+
+
+def _pixel_directions(n: int, rim_supersample: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """Mean directions (n, n, 3) of the pixels of an n×n mirror ball and their exact solid angles (n, n).
 
     Solid angles are 16/n² sr × the pixel's coverage of the ball (zero
@@ -79,7 +106,7 @@ def mirrorball_pixel_directions(n: int, *, rim_supersample: int = 8) -> tuple[np
     uc, vc = u * scale, v * scale
     s = np.sqrt(np.maximum(0.0, 1.0 - uc * uc - vc * vc))
     d = np.stack([2.0 * uc * s, 2.0 * vc * s, 1.0 - 2.0 * (uc * uc + vc * vc)], axis=-1)
-    cov = mirrorball_coverage(n)
+    cov = _clean_coverage(n)
     rim = (np.sqrt(r2) > 1.0 - 8.0 / n) & (cov > 0)
     if rim.any() and rim_supersample > 1:
         k = rim_supersample

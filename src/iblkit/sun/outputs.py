@@ -79,6 +79,10 @@ def write_sun_outputs(result: SunResult, out_dir: str | os.PathLike, *, rotation
                       figure: bool = True) -> dict:
     """Write sun.json, sun.rad, sun_report.json, probe_complete.exr, probe_nosun.exr and verification.png.
 
+    sun_report.json holds everything measured (both α, residuals, RMS per
+    pixel / on 4×4 means / per channel, the regions considered, notes, the
+    truth comparison when known); it is written last.
+
     Every file is written atomically. The images stay in the probe's and the
     gray sphere's frames; ``rotation`` (see :func:`rotation_matrix`) maps the
     directions of sun.json / sun.rad to a world frame. Returns {name: path}.
@@ -100,7 +104,7 @@ def write_sun_outputs(result: SunResult, out_dir: str | os.PathLike, *, rotation
         paths[name] = str(p)
 
     dump("sun.json", res.sun_json())
-    dump("sun_report.json", res.report())
+    report = res.report()
     p = out / "sun.rad"
     with atomic_output(p) as tmp:
         Path(tmp).write_text(sun_rad_text(res))
@@ -114,9 +118,13 @@ def write_sun_outputs(result: SunResult, out_dir: str | os.PathLike, *, rotation
         paths["probe_nosun.exr"] = str(out / "probe_nosun.exr")
     if figure and result.rendered is not None and result.d_complete is not None:
         from iblkit.sun.figure import write_verification_figure
-        write_verification_figure(out / "verification.png", result.d_complete, result.rendered,
-                                  result.verify_mask, rms=result.rms_error, rms_block=result.rms_error_block)
+        span = write_verification_figure(out / "verification.png", result.d_complete, result.rendered,
+                                         result.verify_mask, rms=result.rms_error)
         paths["verification.png"] = str(out / "verification.png")
+        report["verification_figure"] = {
+            "file": "verification.png", "panels": "(a) real sphere | (b) incomplete probe + recovered sun | "
+            "(c) (b − a)/mean(a), blue −, white 0, red + | colour bar", "span": span}
+    dump("sun_report.json", report)
     return paths
 
 

@@ -22,7 +22,8 @@ from iblkit.sun.detect import (angle_between_deg, detect_sun, disk_footprint, di
                                saturated_plateau, saturated_regions, solar_direction)
 from iblkit.sun.fill import harmonic_fill
 from iblkit.sun.irradiance import diffuse_sphere_from_probe, diffuse_sphere_normals, mirrorball_pixel_directions
-from iblkit.sun.model import SUN_DIAMETER_DEG, sun_diffuse_sphere, sun_radiance, sun_unit_radiance
+from iblkit.sun.model import (SUN_DIAMETER_DEG, sun_diffuse_sphere, sun_radiance, sun_unit_radiance,
+                              sun_unit_radiance_chapter)
 from iblkit.sun.paint import sun_probe_image
 from iblkit.sun.solve import (alpha_region_mean, alpha_weighted_least_squares, shading_direction,
                               sun_fit_pixels, verify_sun)
@@ -107,6 +108,7 @@ class SunResult:
         doc = self.sun_json()
         doc.update({
             "found": self.found,
+            "unit_radiance_chapter": sun_unit_radiance_chapter(self.diameter_deg),
             "frame": "probe" if self.rotation is None else "world (probe rotated by 'rotation')",
             "rotation": None if self.rotation is None else self.rotation.tolist(),
             "direction_source": self.direction_source,
@@ -190,8 +192,8 @@ def recover_sun(probe: np.ndarray, never_recorded: np.ndarray | None, gray: np.n
     alpha_method : "wls" (weighted least squares, default) or "region_mean" (the chapter's shortcut).
     integration_size : the probe is merged into at most this many blocks across for the exact
         irradiance sum (None: every pixel); see :func:`iblkit.sun.irradiance.probe_flux_elements`.
-    refine_direction : refine the detected centre by the gray sphere's shading, kept within the
-        centres whose disk footprint matches the saturated pixels.
+    refine_direction : refine the detected centre by the gray sphere's shading
+        (:func:`iblkit.sun.solve.shading_direction`) where it lies within 3σ of the footprint fit.
     require_sun : raise instead of returning a sun-less result.
 
     Returns a :class:`SunResult`; images in it are float32 in the probe's / gray sphere's grids.
@@ -276,7 +278,10 @@ def recover_sun(probe: np.ndarray, never_recorded: np.ndarray | None, gray: np.n
     region = det.region_mask() if source == "detected" else np.zeros((n, n), bool)
 
     def sun_pixels(sd):
-        fp = disk_footprint_mask(sd, diameter_deg, n) | region
+        # every pixel the disk touches, one more ring (the refined centre may move by a fraction of a
+        # pixel), and any never-recorded region joined to them
+        fp = ndimage.binary_dilation(disk_footprint_mask(sd, diameter_deg, n) | region,
+                                     structure=np.ones((3, 3), bool)) & on_ball
         near = ndimage.binary_dilation(fp, structure=np.ones((3, 3), bool))
         touching = np.unique(labels[near & never_recorded])
         return fp | np.isin(labels, touching[touching > 0])
@@ -306,26 +311,23 @@ def recover_sun(probe: np.ndarray, never_recorded: np.ndarray | None, gray: np.n
                           hint="the sun must be on the camera's side of the gray sphere (D_z > −0.5 or so); "
                                "check the direction's frame, or the probe's north yaw")
 
-    # --- refine the detected centre by the sphere's shading, within the footprint-consistent set ----
+    # --- refine the detected centre by the sphere's shading, where the saturated pixels allow it ----
     s_shading = None
     if source == "detected" and refine_direction and det.fit is not None:
         clear = fit & (np.einsum("ijk,k->ij", normals, s) >= math.sin(a) + 0.1)
         if clear.sum() >= min_fit:
             s_shading, _ = shading_direction(normals, d_diff, weights, clear)
-            cons = det.fit.consistent()
-            win = ndimage.binary_dilation(region, structure=np.ones((3, 3), bool),
-                                          iterations=int(2 + det.fit.footprint_pixels ** 0.5))
-            win &= on_ball & ~(never_recorded & ~region)
-            rr, cc = np.nonzero(win)
-            t = disk_footprint(s_shading, diameter_deg, n, rr, cc)
-            mism = int((t != region[rr, cc]).sum())
-            if mism <= det.fit.mismatch:
-                s_new, how = s_shading, "the gray sphere's shading (consistent with the saturated pixels)"
+            # accept the shading's direction where the saturated pixels allow it: within 3 standard
+            # deviations of the footprint fit's posterior (at least half a probe pixel)
+            gate = max(3.0 * det.fit.uncertainty_deg, 0.5 * math.degrees(4.0 / n))
+            off = angle_between_deg(s_shading, s)
+            if off <= gate:
+                s_new, how = s_shading, "the gray sphere's shading"
             else:
-                k = int(np.argmax(cons @ s_shading))
-                s_new, how = cons[k] / np.linalg.norm(cons[k]), ("the footprint-consistent centre nearest "
-                                                                 "the gray sphere's shading")
-            if angle_between_deg(s_new, s) > 0:
+                s_new = s
+                notes.append(f"the gray sphere's shading points {off:.3f}° from the saturated region's fit, "
+                             f"more than its uncertainty allows ({gate:.3f}°): kept the fit")
+            if s_new is not s:
                 notes.append(f"direction refined by {how}: moved {angle_between_deg(s_new, s):.3f}° from the "
                              f"footprint fit, {angle_between_deg(s_new, det.centroid_direction):.3f}° from the "
                              "centroid")
