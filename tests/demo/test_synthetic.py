@@ -6,11 +6,16 @@ import numpy as np
 from iblkit.demo.synthetic import SyntheticSky, render_diffuse_sphere, render_mirrorball, make_shoot
 
 
-def test_sun_flux_in_mirrorball_equals_its_irradiance():
-    sky = SyntheticSky(sun_diameter_deg=2.0)
+import pytest
+
+
+@pytest.mark.parametrize("diameter", [2.0, 8.0])
+def test_sun_flux_in_mirrorball_equals_its_irradiance(diameter):
+    sky = SyntheticSky(sun_diameter_deg=diameter)
     n = 128
     with_sun = render_mirrorball(sky, n, supersample=1)
     without = render_mirrorball(sky, n, supersample=1, include_sun=False)
+    assert (with_sun - without).max() > 0
     # dΩ = 16/N² sr per pixel on a mirror ball: Σ ΔL·dΩ is the sun's irradiance normal to it
     flux = (with_sun - without).reshape(-1, 3).sum(0) * 16.0 / n**2
     assert np.allclose(flux, sky.sun_irradiance, rtol=0.01)

@@ -144,8 +144,10 @@ def render_mirrorball(sky: SyntheticSky, n: int, supersample: int = 3, sun_super
     m = sun_supersample
     sub = ((np.arange(m) + 0.5) / m - 0.5) * (2.0 / n)
     cos_a = np.cos(np.radians(sky.sun_diameter_deg) / 2.0)
-    for i in range(max(r0 - 3, 0), min(r0 + 4, n)):
-        for j in range(max(c0 - 3, 0), min(c0 + 4, n)):
+    # the disk covers Ω/4 of (u, v) area; near the rim it is stretched, hence the generous margin
+    half = int(np.ceil(4.0 * np.sqrt(sky.sun_solid_angle / (4.0 * np.pi)) * n / 2.0)) + 3
+    for i in range(max(r0 - half, 0), min(r0 + half + 1, n)):
+        for j in range(max(c0 - half, 0), min(c0 + half + 1, n)):
             uu = u[i, j] + sub[None, :]
             vv = v[i, j] + sub[:, None]
             inside = uu * uu + vv * vv < 1.0

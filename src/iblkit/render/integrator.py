@@ -209,26 +209,30 @@ def _make_class(mi_module):
             beta = mi.Spectrum(1.0)
             eta = mi.Float(1.0)
             depth = mi.UInt32(0)
-            prev_si = dr.zeros(mi.SurfaceInteraction3f)
+            # loop state stays small (like the C++ `path`): a preliminary intersection and the
+            # previous vertex as a plain Interaction3f, not two full SurfaceInteraction3f
+            prev_si = dr.zeros(mi.Interaction3f)
             prev_pdf = mi.Float(1.0)
             prev_delta = mi.Bool(True)
             n_aov = len(self._aov_names)
             aov = [mi.Float(0.0) for _ in range(n_aov)]
 
-            si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=active)
+            pi = scene.ray_intersect_preliminary(ray, coherent=True, active=active)
             if dr.hint(len(cfg.camera_hidden) > 0, mode="scalar"):
                 # camera rays pass through hidden shapes (illum area lights, visible_to_camera=false)
                 skips = mi.UInt32(0)
-                while si.is_valid() & self._is_hidden(si.shape) & (skips < 16):
-                    ray = si.spawn_ray(ray.d)
-                    si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True,
-                                             active=active)
+                while pi.is_valid() & self._is_hidden(pi.shape) & (skips < 16):
+                    si_h = pi.compute_surface_interaction(ray, mi.RayFlags.Minimal)
+                    ray = si_h.spawn_ray(ray.d)
+                    pi = scene.ray_intersect_preliminary(ray, coherent=True, active=active)
                     skips += 1
 
             if dr.hint(n_aov > 0, mode="scalar"):
-                aov = self._first_hit_aovs(scene, si, ray, active)
+                si0 = pi.compute_surface_interaction(ray, ray_flags=mi.RayFlags.All, active=active)
+                aov = self._first_hit_aovs(scene, si0, ray, active)
 
             while dr.hint(active, max_iterations=self.max_depth, label="iblpath"):
+                si = pi.compute_surface_interaction(ray, ray_flags=mi.RayFlags.All, active=active)
                 bsdf = si.bsdf(ray)
                 camera_ray = depth == 0
                 if dr.hint(len(cfg.absorbing) > 0, mode="scalar"):
@@ -285,7 +289,7 @@ def _make_class(mi_module):
                 ray_next = si.spawn_ray(si.to_world(bs.wo))
                 beta *= bw
                 eta *= bs.eta
-                prev_si = dr.detach(si, True)
+                prev_si = mi.Interaction3f(dr.detach(si, True))
                 prev_pdf = bs.pdf
                 prev_delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
 
@@ -297,8 +301,7 @@ def _make_class(mi_module):
                 active_next &= ~rr_active | (sampler.next_1d() < rr_prob)
 
                 ray = ray_next
-                si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=False,
-                                         active=active_next)
+                pi = scene.ray_intersect_preliminary(ray, coherent=False, active=active_next)
                 depth[active] += 1
                 active = active_next
 

@@ -92,14 +92,7 @@ def mirrorball_pixel_directions(n: int, *, rim_supersample: int = 8) -> tuple[np
 
 
 def _pixel_directions(n: int, rim_supersample: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """Mean directions (n, n, 3) of the pixels of an n×n mirror ball and their exact solid angles (n, n).
-
-    Solid angles are 16/n² sr × the pixel's coverage of the ball (zero
-    outside). Near the rim the map is strongly non-linear (the last ring of
-    pixels spans tens of degrees around −Z), so pixels within 4 px of the rim
-    get the normalised mean direction of ``rim_supersample``² sub-pixel samples
-    on the ball instead of the direction of their centre.
-    """
+    """Uncached body of :func:`mirrorball_pixel_directions`."""
     u, v = mirrorball_pixel_uv(n)
     r2 = u * u + v * v
     scale = np.where(r2 > 1.0, 1.0 / np.sqrt(np.maximum(r2, 1e-300)), 1.0)
@@ -135,7 +128,7 @@ def probe_flux_elements(probe: np.ndarray, *, size: int | None = None,
     block's flux is the exact sum Σ L_k ΔΩ_k of its pixels and its direction
     the normalised solid-angle-weighted mean of theirs. The irradiance error
     this causes is second order in the block size: 1.4·10⁻⁴ RMS (8·10⁻⁴ max) for
-    the sun-dev courtyard at 128 blocks across, 3·10⁻⁵ at 256 (``bench/sun.py``),
+    the sun-dev courtyard at 128 blocks across, 4·10⁻⁵ at 256 (``bench/sun.py``),
     far below the per-pixel noise of a photographed sphere. ``valid`` (N, N) bool drops pixels.
     Elements with no flux are omitted.
     """
@@ -212,7 +205,7 @@ def diffuse_irradiance_culled(normals: np.ndarray, directions: np.ndarray, flux:
     3×C matrix; one with n̄·d < −sin γ is below every horizon and adds nothing.
     Only the band |n̄·d| ≤ sin γ, a few per cent of the elements, needs the
     explicit clamp. Same result as the brute-force sum (to float32 rounding),
-    10–30× faster.
+    ≈7× faster for a 512² sphere (``bench/sun.py``).
     """
     nrm = np.asarray(normals, dtype=np.float32).reshape(-1, 3)
     d = np.ascontiguousarray(np.asarray(directions, dtype=np.float32))

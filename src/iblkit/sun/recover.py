@@ -8,10 +8,9 @@ Directions are in the probe's frame (for the shared shoots, the world frame).
 """
 from __future__ import annotations
 
-import json
 import math
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
