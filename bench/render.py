@@ -227,7 +227,7 @@ def main(argv=None):
     from iblkit._mitsuba import mitsuba
     print(f"iblkit renderer benchmarks — Mitsuba {mitsuba().__version__}, variant {mitsuba().variant()}")
     if a.only in (None, "throughput"):
-        bench_throughput(spp=16 if a.quick else 64, repeats=2 if a.quick else 3)
+        bench_throughput(spp=16 if a.quick else 64, repeats=2 if a.quick else 5)
     if a.only in (None, "noise"):
         bench_noise(ref_spp=256 if a.quick else 2048)
     if a.only in (None, "xcheck"):

@@ -372,7 +372,10 @@ def build_mitsuba_scene(scene, aovs=()):
     cfg.absorbing = [(shapes[s], a) for s, a in absorbing if s in shapes]
     cfg.mask_shapes = [(names[i], shapes.get(f"obj{i}")) for i in range(len(names))]
     key = _integ.new_config(cfg)
-    integrator = mi.load_dict({"type": _integ.NAME, "config": key})
+    try:
+        integrator = mi.load_dict({"type": _integ.NAME, "config": key})
+    finally:
+        _integ.drop_config(key)      # the integrator holds it now; don't keep scenes alive
     return mscene, integrator, names
 
 

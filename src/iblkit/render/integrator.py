@@ -93,11 +93,20 @@ def register() -> None:
     _registered = True
 
 
+_next_key = 0
+
+
 def new_config(cfg: IntegratorConfig) -> int:
     """Store *cfg* and return the key the integrator's ``config`` property names."""
-    key = len(_CONFIGS) + 1
-    _CONFIGS[key] = cfg
-    return key
+    global _next_key
+    _next_key += 1
+    _CONFIGS[_next_key] = cfg
+    return _next_key
+
+
+def drop_config(key: int) -> None:
+    """Forget a stored config (the integrator built from it keeps its own reference)."""
+    _CONFIGS.pop(key, None)
 
 
 def mis_weight(pdf_a, pdf_b):
