@@ -105,7 +105,7 @@ def save_calibration(path: str | os.PathLike, calibration: dict, merge: bool = T
     With *merge* an existing file's other keys are kept (so ``calibrate lens``,
     ``mirror`` and ``reflectance`` can fill one file). Returns what was written.
     """
-    from iblkit.io import atomic_output
+    from iblkit.io import write_json
     cur: dict = {}
     if merge and os.path.exists(path):
         cur = {k: v.tolist() for k, v in load_calibration(path).items()}
@@ -114,8 +114,7 @@ def save_calibration(path: str | os.PathLike, calibration: dict, merge: bool = T
             raise IblkitError(f"unknown calibration key {k!r}")
         cur[k] = _rgb(v, k).tolist()
     doc = {"format": CALIBRATION_FORMAT, "version": 1, **cur}
-    with atomic_output(path) as tmp:
-        tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    write_json(path, doc, indent=1)
     return doc
 
 

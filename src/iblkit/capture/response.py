@@ -299,14 +299,13 @@ def save_response(path: str | os.PathLike, response: Response) -> None:
     "params": {…}}``, where ``exposure`` is the relative exposure f⁻¹ at each of
     the L code levels evenly spaced over [0, max_code].
     """
-    from iblkit.io import atomic_output
+    from iblkit.io import write_json
     names = ["R", "G", "B"] if response.channels == 3 else [f"C{k}" for k in range(response.channels)]
     doc = {"format": RESPONSE_FORMAT, "version": RESPONSE_VERSION, "method": response.method,
            "max_code": response.max_code, "levels": response.levels, "channels": names,
            "exposure": np.asarray(response.exposure, dtype=np.float64).tolist(),
            "params": response.params}
-    with atomic_output(path) as tmp:
-        tmp.write_text(json.dumps(doc, indent=1, default=float))
+    write_json(path, doc, indent=1)
 
 
 def load_response(path: str | os.PathLike) -> Response:

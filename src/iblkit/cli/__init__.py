@@ -26,18 +26,10 @@ def add_output_flags(p: argparse.ArgumentParser) -> None:
 def report(args, summary: dict, line: str) -> None:
     """Print *summary* as JSON with ``--json``, else the human-readable *line*."""
     if getattr(args, "json", False):
-        print(json.dumps(summary, default=_jsonable))
+        from iblkit.io import json_dumps
+        print(json_dumps(summary))
     elif not getattr(args, "quiet", False):
         print(line)
-
-
-def _jsonable(o):
-    import numpy as np
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    return str(o)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,11 +1,8 @@
 """``iblkit demo``: the whole pipeline on a synthetic shoot made in code (or on a shoot folder)."""
 from __future__ import annotations
 
-import json
-import time
 from pathlib import Path
 
-import numpy as np
 
 from iblkit.cli import add_output_flags
 
@@ -28,5 +25,6 @@ def run(args) -> int:
     summary = run_demo(args.out, shoot=args.shoot, spp=args.spp, seed=args.seed,
                        say=(lambda s: None) if (args.quiet or args.json) else print)
     if args.json:
-        print(json.dumps(summary, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else str(o)))
+        from iblkit.io import json_dumps
+        print(json_dumps(summary))
     return 0

@@ -447,7 +447,7 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
 def write_composite_outputs(res: CompositeResult, out_dir: str | os.PathLike, *, figure: bool = True) -> dict:
     """Write composite.exr/.png, albedo.exr, irradiance.exr, object_mask.exr, the out-of-range mask,
     the two renders, composite.json and the figure plate | irradiance | albedo | composite."""
-    from iblkit.io import atomic_output, tonemap_srgb, write_image
+    from iblkit.io import tonemap_srgb, write_image, write_json
     from iblkit.io.preview import auto_exposure
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -476,19 +476,10 @@ def write_composite_outputs(res: CompositeResult, out_dir: str | os.PathLike, *,
         composite_figure(p, res.plate, res.irradiance, res.albedo, res.composite, res.coverage)
         paths["figure"] = str(p)
     res.outputs = paths
-    with atomic_output(out / "composite.json") as tmp:
-        Path(tmp).write_text(json.dumps(res.summary(), indent=2, default=_jsonable))
+    write_json(out / "composite.json", res.summary())
     paths["summary"] = str(out / "composite.json")
     res.outputs = paths
     return paths
-
-
-def _jsonable(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    return str(o)
 
 
 def composite_figure(path, plate, irradiance, albedo, composite, coverage) -> None:

@@ -60,13 +60,10 @@ def lights_document(lights: Lights, *, source_image: str | None = None, residual
 
 def write_lights_json(path, lights: Lights, *, source_image=None, residual_map=None) -> Path:
     """Write lights.json atomically (see the module docstring for the schema)."""
-    from iblkit.io import atomic_output
+    from iblkit.io import write_json
     doc = lights_document(lights, source_image=None if source_image is None else os.fspath(source_image),
                           residual_map=None if residual_map is None else os.fspath(residual_map))
-    path = Path(path)
-    with atomic_output(path) as tmp:
-        tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    return path
+    return write_json(path, doc, indent=1)
 
 
 def read_lights_json(path) -> dict:

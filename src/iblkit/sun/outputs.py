@@ -87,7 +87,7 @@ def write_sun_outputs(result: SunResult, out_dir: str | os.PathLike, *, rotation
     gray sphere's frames; ``rotation`` (see :func:`rotation_matrix`) maps the
     directions of sun.json / sun.rad to a world frame. Returns {name: path}.
     """
-    from iblkit.io import atomic_output, write_image
+    from iblkit.io import atomic_output, write_image, write_json
 
     out = Path(out_dir)
     try:
@@ -98,10 +98,7 @@ def write_sun_outputs(result: SunResult, out_dir: str | os.PathLike, *, rotation
     paths = {}
 
     def dump(name, doc):
-        p = out / name
-        with atomic_output(p) as tmp:
-            Path(tmp).write_text(json.dumps(doc, indent=2) + "\n")
-        paths[name] = str(p)
+        paths[name] = str(write_json(out / name, doc))
 
     dump("sun.json", res.sun_json())
     report = res.report()

@@ -17,7 +17,8 @@ import numpy as np
 from scipy import ndimage
 
 from iblkit.errors import IblkitError
-from iblkit.sun.detect import (angle_between_deg, detect_sun, disk_footprint, disk_footprint_mask,
+from iblkit.io.jsonio import to_jsonable
+from iblkit.sun.detect import (angle_between_deg, detect_sun, disk_footprint_mask,
                                saturated_plateau, saturated_regions, solar_direction)
 from iblkit.sun.fill import harmonic_fill
 from iblkit.sun.irradiance import diffuse_sphere_from_probe, diffuse_sphere_normals, mirrorball_pixel_directions
@@ -99,7 +100,7 @@ class SunResult:
             "method": self.method,
         }
         if self.solar is not None:
-            doc["solar"] = _jsonable(self.solar)
+            doc["solar"] = to_jsonable(self.solar)
         return doc
 
     def report(self) -> dict:
@@ -121,8 +122,8 @@ class SunResult:
             "rms_error_per_channel": _list(self.rms_error_per_channel),
             "verification_bias": _list(self.verification_bias),
             "fit_pixels": self.fit_pixels, "region_pixels": self.region_pixels,
-            "detection": _jsonable(self.detection), "notes": list(self.notes),
-            "truth_check": _jsonable(self.truth_check),
+            "detection": to_jsonable(self.detection), "notes": list(self.notes),
+            "truth_check": to_jsonable(self.truth_check),
         })
         return doc
 
@@ -131,16 +132,6 @@ def _list(v):
     return None if v is None else [float(x) for x in np.asarray(v).ravel()]
 
 
-def _jsonable(o):
-    if isinstance(o, dict):
-        return {k: _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    return o
 
 
 def _check_square(img, what: str, path=None) -> np.ndarray:

@@ -1,0 +1,43 @@
+"""JSON for everything the pipeline writes (sun.json, lights.json, summaries …).
+
+numpy arrays and scalars, paths and other objects become plain JSON values,
+and files are written atomically like every other output.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+
+def to_jsonable(o):
+    """Recursively turn numpy arrays/scalars (and tuples, paths) into plain JSON values."""
+    if isinstance(o, dict):
+        return {str(k): to_jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [to_jsonable(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    if isinstance(o, os.PathLike):
+        return os.fspath(o)
+    if o is None or isinstance(o, (str, int, float, bool)):
+        return o
+    return str(o)
+
+
+def dumps(obj, indent: int | None = None) -> str:
+    """``json.dumps`` that understands numpy values."""
+    return json.dumps(to_jsonable(obj), indent=indent)
+
+
+def write_json(path: str | os.PathLike, obj, indent: int = 2) -> Path:
+    """Write *obj* as JSON to *path* atomically (temp file + rename); return the path."""
+    from iblkit.io.images import atomic_output
+    path = Path(path)
+    with atomic_output(path) as tmp:
+        Path(tmp).write_text(dumps(obj, indent=indent) + "\n")
+    return path
