@@ -69,8 +69,13 @@ def run_demo(out: str | Path, *, shoot: str | Path | None = None, spp: int | Non
         if sun.truth_check:
             tc = sun.truth_check
             summary["sun"]["truth_check"] = tc
-            say("   vs truth: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                                            for k, v in tc.items() if not isinstance(v, (list, dict))))
+            parts = []
+            if tc.get("radiance_ratio") is not None:
+                parts.append("radiance / truth = (" + ", ".join(f"{r:.4f}" for r in tc["radiance_ratio"]) + ")")
+            if tc.get("direction_error_deg") is not None:
+                parts.append(f"direction error {tc['direction_error_deg']:.3f}°")
+            if parts:
+                say("   vs the shoot's truth: " + ", ".join(parts))
     else:
         say("sun: none found (overcast probe); the probe is used as it is")
 
@@ -80,7 +85,9 @@ def run_demo(out: str | Path, *, shoot: str | Path | None = None, spp: int | Non
         kwargs = {} if spp is None else {"spp": spp}
         res = composite_shoot(shoot, out / "composite", **kwargs)
         summary["composite"] = res.summary() if hasattr(res, "summary") else {"out": str(out / "composite")}
-        say(f"composite: {_rel(out / 'composite')}/composite.exr and .png, albedo.exr, irradiance.exr, figure.png")
+        files = getattr(res, "outputs", None) or {}
+        say(f"composite: {_rel(out / 'composite')}/ — " +
+            (", ".join(sorted(Path(v).name for v in files.values())) if files else "composite.exr, composite.png"))
     else:
         say("composite: skipped (the shoot has no plate.exr / scene.json)")
     summary["seconds"] = round(time.perf_counter() - t0, 2)
