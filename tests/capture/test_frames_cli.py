@@ -44,6 +44,20 @@ def test_exif_time_fnumber_iso(tmp_path):
     assert infos[1].exposure / infos[0].exposure == pytest.approx(16.0)
 
 
+def test_exif_from_tiff_written_elsewhere(tmp_path):
+    # a camera/raw-converter TIFF: ExposureTime (33434), FNumber (33437), ISO (34855) as tifffile writes them
+    tifffile = pytest.importorskip("tifffile")
+    a = (np.random.default_rng(0).random((8, 8, 3)) * 30000).astype(np.uint16)
+    for name, t, n, iso in (("a.tif", (1, 250), (8, 1), 100), ("b.tif", (1, 1000), (4, 1), 200)):
+        tifffile.imwrite(tmp_path / name, a, extratags=[(33434, "2I", 1, t, True), (33437, "2I", 1, n, True),
+                                                        (34855, "H", 1, iso, True)])
+    fa, fb = stack_info([tmp_path / "a.tif", tmp_path / "b.tif"])
+    assert (fa.exposure_time, fa.f_number, fa.iso) == pytest.approx((1 / 250, 8, 100), rel=1e-6)
+    assert (fb.exposure_time, fb.f_number, fb.iso) == pytest.approx((1 / 1000, 4, 200), rel=1e-6)
+    # ¼ of the time, 2 stops wider, 1 stop more gain: e_b / e_a = ¼ · 4 · 2 = 2
+    assert fb.exposure / fa.exposure == pytest.approx(2.0, rel=1e-6)
+
+
 def test_files_assemble_like_arrays(stack, scene):
     d, paths, times = stack
     res = assemble_hdr(paths, times)
@@ -52,7 +66,8 @@ def test_files_assemble_like_arrays(stack, scene):
 
 
 @pytest.mark.parametrize("case", ["single", "sizes", "duplicate", "unsorted", "missing_times", "eight_bit_linear",
-                                  "all_saturated", "nan", "truncated", "unknown_ext", "missing_file"])
+                                  "all_saturated", "nan", "inf", "negative", "truncated", "corrupt", "unknown_ext",
+                                  "missing_file", "copied_frame", "times_count", "half_overflow"])
 def test_bad_input_cli(tmp_path, stack, case, capsys):
     d, paths, times = stack
     args, tstr, needle = [str(p) for p in paths], "1/60,1/250,1/1000", None
@@ -76,13 +91,28 @@ def test_bad_input_cli(tmp_path, stack, case, capsys):
         for k in range(2):
             _tif(d / f"s{k}.tif", np.full((8, 8, 3), 65535, np.uint16))
         args, tstr, needle = [str(d / "s0.tif"), str(d / "s1.tif")], "1/100,1/50", "saturated"
-    elif case == "nan":
+    elif case in ("nan", "inf", "negative"):
         a = np.ones((8, 8, 3), np.float32) * np.linspace(0.1, 0.5, 8)[:, None, None]
         b = a / 4
-        b[3, 3] = np.nan
+        b[3, 3] = {"nan": np.nan, "inf": np.inf, "negative": -0.5}[case]
         write_image(d / "a.exr", a)
         write_image(d / "b.exr", b)
-        args, tstr, needle = [str(d / "a.exr"), str(d / "b.exr")], "1/10,1/40", "NaN"
+        args, tstr = [str(d / "a.exr"), str(d / "b.exr")], "1/10,1/40"
+        needle = {"nan": "b.exr: 1 pixel is NaN", "inf": "b.exr: 1 pixel is NaN or infinite",
+                  "negative": "b.exr: 1 pixel is negative"}[case]
+    elif case == "corrupt":
+        raw = bytearray(paths[1].read_bytes())
+        raw[:8] = b"\xde\xad\xbe\xef" * 2  # the TIFF magic destroyed: not an image any more
+        (d / "bad.tif").write_bytes(bytes(raw))
+        args[1], needle = str(d / "bad.tif"), "bad.tif: cannot read image"
+    elif case == "copied_frame":
+        # the same frame under another name and another time: equally bright, so only its pixels tell
+        (d / "copy.tif").write_bytes(paths[0].read_bytes())
+        args[1], needle = str(d / "copy.tif"), "same pixels"
+    elif case == "times_count":
+        tstr, needle = "1/60,1/250", "2 exposure times given for 3 frames"
+    elif case == "half_overflow":  # the bright end (5e6 DN/s) and the sun would become +Inf in half float
+        args, needle = args + ["--half"], "out.exr: 7853 values exceed half float"
     elif case == "truncated":
         raw = paths[1].read_bytes()
         (d / "cut.tif").write_bytes(raw[: len(raw) // 3])
@@ -162,3 +192,59 @@ def test_cli_debevec_with_response_files_and_align(tmp_path, capsys):
     assert main(["assemble", *paths, "--times", "1,1/4,1/16,1/64", "--out", str(tmp_path / "o3.exr"),
                  "--response", "linear"]) == 2
     assert not (tmp_path / "o3.exr").exists()
+
+
+def test_cli_previews_exposure_and_convert_scale(stack, capsys):
+    d, paths, times = stack
+    rc = main(["assemble", *map(str, paths), "--times", "1/60,1/250,1/1000", "--out", str(d / "a.exr"),
+               "--preview", str(d / "auto.png"), "--json"])
+    s = json.loads(capsys.readouterr().out)
+    assert rc == 0 and s["preview"] == str(d / "auto.png") and np.isfinite(s["preview_exposure"])
+    rc = main(["assemble", *map(str, paths), "--times", "1/60,1/250,1/1000", "--out", str(d / "b.exr"),
+               "--preview", str(d / "dark.png"), "--exposure", str(s["preview_exposure"] - 3), "--quiet"])
+    assert rc == 0
+    auto, dark = load_image(d / "auto.png").pixels, load_image(d / "dark.png").pixels
+    assert auto.shape == (64, 96, 3) and auto.max() <= 255
+    assert dark.mean() < auto.mean()  # 3 stops less exposure: a darker preview
+    # --exposure without a preview is an error, and nothing is written
+    assert main(["assemble", *map(str, paths), "--times", "1/60,1/250,1/1000", "--out", str(d / "c.exr"),
+                 "--exposure", "1"]) == 2
+    assert not (d / "c.exr").exists()
+    # convert: --scale multiplies the radiance before resampling, so the power scales with it
+    ll = np.random.default_rng(3).random((16, 32, 3)).astype(np.float32) + 0.1
+    write_image(d / "ll.exr", ll)
+    capsys.readouterr()
+    assert main(["convert", str(d / "ll.exr"), str(d / "x.exr"), "--to", "latlong", "--json"]) == 0
+    p1 = json.loads(capsys.readouterr().out)["power_out"]
+    assert main(["convert", str(d / "ll.exr"), str(d / "y.exr"), "--to", "latlong", "--scale", "2,3,4",
+                 "--preview", str(d / "y.png"), "--json"]) == 0
+    p2 = json.loads(capsys.readouterr().out)["power_out"]
+    assert np.allclose(np.array(p2) / np.array(p1), [2, 3, 4], rtol=1e-5) and (d / "y.png").exists()
+
+
+def test_cli_calibrate_refuses_8bit_and_reads_16bit_linear(tmp_path, capsys):
+    write_image(tmp_path / "a.png", np.full((8, 8, 3), 0.5, np.float32))
+    rc = main(["calibrate", "mirror", str(tmp_path / "a.png"), "--direct", "0,0,4,4", "--reflected", "4,4,4,4"])
+    assert rc == 2 and "a.png: 8-bit" in capsys.readouterr().err
+    a = np.ones((8, 8, 3), np.float32) * 0.8
+    a[4:, 4:] *= np.array([0.632, 0.647, 0.653], np.float32)
+    write_image(tmp_path / "b.tif", a)  # 16-bit code values: linear, and the ratio is unit-free
+    rc = main(["calibrate", "mirror", str(tmp_path / "b.tif"), "--direct", "0,0,4,4", "--reflected", "4,4,4,4",
+               "--json"])
+    assert rc == 0 and np.allclose(json.loads(capsys.readouterr().out)["value"], [0.632, 0.647, 0.653], atol=1e-4)
+
+
+@pytest.mark.parametrize("opts,needle", [(["--lambda", "-1"], "λ must be"), (["--lambda", "nan"], "λ must be"),
+                                         (["--samples", "100"], "cannot determine"),
+                                         (["--saturation", "300"], "above the frame's largest code value 255")])
+def test_bad_response_options(tmp_path, capsys, opts, needle):
+    # 3 frames of 8 bits: Debevec needs N·2 > 255 samples; a clipping level above 255 would hide the clipped pixels
+    x = np.linspace(0.02, 1.0, 24 * 32, dtype=np.float32).reshape(24, 32, 1).repeat(3, axis=2)
+    paths = []
+    for k, t in enumerate((1.0, 0.5, 0.25)):
+        write_image(tmp_path / f"f{k}.png", np.clip(x * t * 1.5, 0, 1) ** (1 / 2.2))
+        paths.append(str(tmp_path / f"f{k}.png"))
+    rc = main(["assemble", *paths, "--times", "1,1/2,1/4", "--response", "debevec", "--out", str(tmp_path / "o.exr"),
+               *opts])
+    err = capsys.readouterr().err
+    assert rc == 2 and needle in err and "Traceback" not in err and not (tmp_path / "o.exr").exists()

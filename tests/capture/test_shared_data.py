@@ -28,23 +28,32 @@ def _noise_sigma(env_plate, shoot, times):
 
 
 def test_sun_dev_probe_matches_probe_float(sun_dev, shared_data):
+    """Issue 2's bar "within 1 % median relative error on recorded pixels", measured two ways, plus the noise floor.
+
+    Recorded pixels = on the ball, not never-recorded (the sun). Per pixel the brackets carry the sensor's
+    shot and read noise, so the median *absolute* per-pixel error is ~1.9 % whatever the merge does (the
+    noise floor, checked in 2. against the shoot's own sensor model); the bar is therefore checked as
+    1. the signed median of (assembled / probe_float − 1) per channel: the bias (measured 0.02–0.12 %), and
+    3. the median absolute error of 4×4-block means, where the noise averages down by 4 (measured 0.45–0.50 %).
+    They are asserted below ½ and ¾ of the bar, so a regression shows before the bar itself is lost.
+    """
     ref = load_image(shared_data / "synthetic" / "sun-dev" / "probe_float.exr").pixels[..., :3]
     env = sun_dev.probe_plate_units()  # DN/s × lens_ratio / mirror_reflectivity
     m = ~sun_dev.probe_never_recorded & (ref.min(axis=2) > 0)
     rel = env[m] / ref[m] - 1.0
-    # 1. the median relative error (bias) is far inside 1 %
-    assert np.all(np.abs(np.median(rel, axis=0)) < 0.01), np.median(rel, axis=0)
+    # 1. the signed median relative error (bias) is far inside 1 %
+    assert np.all(np.abs(np.median(rel, axis=0)) < 0.005), np.median(rel, axis=0)
     # 2. per pixel the error is what the sensor's shot and read noise allow and no more
     #    (|N(0, 1)| has median 0.674; the Cycles render adds ~0.2 % of its own)
     times = sorted(sun_dev.meta["exposures"][k] for k in sun_dev.meta["exposures"] if k.startswith("probe"))
     sig = _noise_sigma(ref[m], sun_dev, times)
     assert np.all(np.median(np.abs(rel) / sig, axis=0) < 0.75)
-    # 3. averaged over 4×4 blocks (noise ÷ 4) the median relative error is below 1 %
+    # 3. averaged over 4×4 blocks (noise ÷ 4) the median absolute relative error is below 1 %
     n = ref.shape[0] // 4
     blk = lambda a: a[: n * 4, : n * 4].reshape(n, 4, n, 4, -1).mean(axis=(1, 3))
     mb = blk(m[..., None].astype(np.float32))[..., 0] == 1
     relb = blk(env)[mb] / blk(ref)[mb] - 1
-    assert np.all(np.median(np.abs(relb), axis=0) < 0.01), np.median(np.abs(relb), axis=0)
+    assert np.all(np.median(np.abs(relb), axis=0) < 0.0075), np.median(np.abs(relb), axis=0)
 
 
 def test_sun_dev_never_recorded_covers_the_sun(sun_dev):
@@ -134,3 +143,38 @@ def test_memorial_map_agrees_with_opencv_debevec(memorial, shared_data):
     b = np.log(np.maximum(ref.mean(axis=2), 1e-30)).ravel()
     assert np.corrcoef(a, b)[0, 1] > 0.995
     assert np.std(a - b) < 0.1  # ≈ 10 % after removing the scale
+
+
+def test_ward2003_aligns_the_dark_memorial_frames(shared_data):
+    # The memorial stack moved by known whole-pixel shifts. Its short exposures are mostly black (median at the
+    # black level): Ward's median bitmap is noise there, so the threshold moves to a shared higher percentile.
+    from iblkit.capture import frames_from_arrays, ward2003_align_stack
+    d = shared_data / "real" / "memorial-stack"
+    files = sorted(glob.glob(str(d / "memorial*.png")))
+    times = read_times_file(d / "shutter_times.txt")
+    rng = np.random.default_rng(1)
+    shifts = [tuple(int(v) for v in rng.integers(-6, 7, 2)) for _ in files]
+    frames = [np.roll(load_image(f, native=True).pixels, s, axis=(0, 1)) for f, s in zip(files, shifts)]
+    offsets = ward2003_align_stack(frames_from_arrays(frames, times))
+    ref = shifts[int(np.argsort(times)[len(times) // 2])]
+    want = [(ref[0] - s[0], ref[1] - s[1]) for s in shifts]
+    # every frame but the darkest (1/1024 s: 0.9 % of its pixels off the black level) lands exactly
+    assert [tuple(o) for o in offsets[:-1]] == want[:-1]
+    assert np.abs(np.subtract(offsets[-1], want[-1])).max() <= 3
+    # and the whole hand-held assembly runs: its frame-order check is not fooled by the moved dark frames
+    res = assemble_hdr(frames_from_arrays(frames, times), response="debevec", align=True)
+    assert res.offsets == offsets and hdr_summary(res)["dynamic_range"] > 1e5
+
+
+def test_ward2003_aligns_linear_16bit_brackets(shared_data):
+    # sun-dev's linear 16-bit brackets: the 1/1000 s frame lies within 3 of 255 gray levels of black unless the
+    # gray image is gamma-encoded first (Ward's exclusion band is ±4 levels of an 8-bit camera image)
+    from iblkit.capture import frames_from_arrays, ward2003_align_stack
+    d = shared_data / "synthetic" / "sun-dev"
+    frames = [load_image(d / f"probe_t{t}.tif", native=True).pixels for t in ("0060", "0250", "1000")]
+    times = [1 / 60, 1 / 250, 1 / 1000]
+    assert ward2003_align_stack(frames_from_arrays(frames, times)) == [(0, 0)] * 3  # registered: no shift
+    shifts = [(3, 3), (-5, 1), (7, -6)]
+    moved = [np.roll(f, s, axis=(0, 1)) for f, s in zip(frames, shifts)]
+    want = [(shifts[1][0] - s[0], shifts[1][1] - s[1]) for s in shifts]  # onto the middle exposure
+    assert [tuple(o) for o in ward2003_align_stack(frames_from_arrays(moved, times))] == want

@@ -203,3 +203,22 @@ def test_local_scene_key_errors():
         parse_local_surface({"type": "plane", "mode": "radiances"}, "local_scene[0]")
     with pytest.raises(IblkitError, match="not planar"):
         parse_local_surface({"type": "polygon", "vertices": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 1]]}, "p")
+
+
+def test_sun_in_environment_detects_a_doubled_sun():
+    # a probe that still holds the sun (probe_complete) lights the scene with the sun twice: refused
+    from iblkit.composite import Lighting, check_sun_not_in_environment, sun_in_environment
+    from iblkit.sun import sun_probe_image
+    s = np.array([0.45, 0.6, 0.66])
+    s /= np.linalg.norm(s)
+    L_sun = np.array([5.0e4, 4.6e4, 4.0e4])
+    sky = np.full((256, 256, 3), [1.0, 0.9, 1.2], np.float32)
+    sun = {"direction": s.tolist(), "diameter_deg": 0.53, "radiance": L_sun.tolist()}
+    clean = Lighting(probe=sky, sun=sun)
+    assert abs(sun_in_environment(clean)) < 1e-3
+    with_sun = Lighting(probe=sky + sun_probe_image(s, 0.53, 256, radiance=L_sun).astype(np.float32), sun=sun)
+    r = sun_in_environment(with_sun)
+    print(f"sun flux found in the environment: {r:.4f} of the explicit sun's (clean map {sun_in_environment(clean):.1e})")
+    assert abs(r - 1) < 0.05
+    with pytest.raises(IblkitError, match="already contains the sun"):
+        check_sun_not_in_environment(with_sun)

@@ -177,6 +177,40 @@ def test_probe_rotation_turns_the_sun_too(inputs):
     assert rel_obj.max() < 0.02 and rel_alb.max() < 0.01
 
 
+def test_world_frame_sun_json_is_not_rotated_twice(inputs, tmp_path):
+    """A sun.json written by `iblkit sun --rotate` is in the world frame already (it says so): with the
+    same rotation on the probe, the composite's sun is the probe-frame sun rotated once."""
+    from iblkit.composite import scene_from_dict
+    from iblkit.sun import rotation_matrix
+    d, shoot, scene, light = inputs
+    R = rotation_matrix("35")
+    sun_w = dict(light.sun, direction=(R @ np.asarray(light.sun["direction"])).tolist(), frame="world",
+                 rotation=R.tolist())
+    (tmp_path / "sun_world.json").write_text(json.dumps(sun_w))
+    cam = {**scene["camera"], "width": 80, "height": 45}
+    base = {"plate": str(d / "plate.exr"), "camera": cam, "ground_plane": scene["ground_plane"],
+            "environment": {"file": str(d / "probe_nosun.exr"), "mapping": "mirrorball", "rotation_deg": 35.0}}
+    a = scene_from_dict({**base, "sun": str(d / "sun.json")}, base=d).lighting.sun["direction"]
+    b = scene_from_dict({**base, "sun": str(tmp_path / "sun_world.json")}, base=d).lighting.sun["direction"]
+    assert np.allclose(a, R @ np.asarray(light.sun["direction"]) / np.linalg.norm(light.sun["direction"]))
+    assert np.allclose(a, b)
+
+
+def test_sunless_and_malformed_sun_json(inputs, tmp_path):
+    """An overcast sun.json (direction null: no sun found) means no explicit sun; a malformed one is an error."""
+    from iblkit.composite import scene_from_dict
+    from iblkit.errors import IblkitError
+    d, shoot, scene, light = inputs
+    base = {"plate": str(d / "plate.exr"), "camera": {**scene["camera"], "width": 80, "height": 45},
+            "ground_plane": scene["ground_plane"],
+            "environment": {"file": str(d / "probe_nosun.exr"), "mapping": "mirrorball"}}
+    (tmp_path / "overcast.json").write_text(json.dumps({**light.sun, "direction": None, "radiance": [0, 0, 0]}))
+    assert scene_from_dict({**base, "sun": str(tmp_path / "overcast.json")}, base=d).lighting.sun is None
+    for bad in ({**light.sun, "direction": [0, 0]}, {**light.sun, "radiance": [-1, 0, 0]}):
+        with pytest.raises(IblkitError):
+            scene_from_dict({**base, "sun": bad}, base=d)
+
+
 def test_radiance_billboard_shows_the_plate(inputs):
     """A ``radiance`` surface (the chapter's billboard) reproduces the plate's pixels exactly from the
     camera and is not darkened by the objects; ``distant`` surfaces are left out of the render."""

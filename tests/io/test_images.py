@@ -73,6 +73,14 @@ def test_shared_exrs_read(shared_data):
         assert img.pixels.ndim == 3 and np.isfinite(img.pixels).all()
     assert load_image(shared_data / "real" / "openexr_StageEnvLatLong.exr").envmap == "latlong"
     assert load_image(shared_data / "real" / "openexr_StageEnvCube.exr").envmap == "cube"
+    # tiled mip-maps give their top (full-resolution) level; DWAB (lossy, Blender) and PIZ (Desk) decode
+    sizes = {"openexr_StageEnvLatLong.exr": (500, 1000), "openexr_StageEnvCube.exr": (1536, 256),
+             "blender-studiolights/studio.exr": (512, 1024), "openexr_Desk.exr": (874, 644)}
+    for name, hw in sizes.items():
+        img = load_image(shared_data / "real" / name)
+        assert img.pixels.shape[:2] == hw, name
+        assert img.pixels.max() > 0.1 and np.isfinite(img.pixels).all(), name
+    assert load_image(shared_data / "real" / "openexr_Desk.exr").pixels.shape[2] == 4  # RGBA
 
 
 def test_pfm_is_bottom_to_top_as_the_format_says(tmp_path):
@@ -116,6 +124,13 @@ def test_envmap_attribute_round_trip(tmp_path):
     assert load_image(tmp_path / "plain.exr").envmap is None
     with pytest.raises(IblkitError):
         write_image(tmp_path / "bad.exr", a, metadata={"envmap": "sphere"})
+    # on disk it is OpenEXR's own attribute (name "envmap", type "envmap", 1 byte: 0 = latlong, 1 = cube),
+    # which other OpenEXR readers (Nuke, exrheader, ImfEnvmap) see, not only OpenImageIO's textureformat
+    write_image(tmp_path / "cube.exr", np.ones((48, 8, 3), np.float32), metadata={"envmap": "cube"})
+    assert load_image(tmp_path / "cube.exr").envmap == "cube"
+    for name, code in (("ll.exr", 0), ("cube.exr", 1)):
+        head = (tmp_path / name).read_bytes()[:4096]
+        assert b"envmap\0envmap\0\x01\0\0\0" + bytes([code]) in head, name
 
 
 def test_native_codes_and_header(tmp_path):
@@ -156,3 +171,50 @@ def test_tiff_and_png_bit_depths(tmp_path):
     assert p.bits == 16 and np.allclose(p.pixels, np.round(a * 65535))
     with pytest.raises(IblkitError, match="cannot hold"):
         write_image(tmp_path / "j.jpg", a, bits=16)
+
+
+@pytest.mark.parametrize("res", ["-Y 5 +X 7", "-Y 5 -X 7", "+Y 5 +X 7", "+Y 5 -X 7",
+                                 "+X 7 -Y 5", "+X 7 +Y 5", "-X 7 -Y 5", "-X 7 +Y 5"])
+def test_rgbe_all_eight_orientations(tmp_path, res):
+    # Radiance's resolution string (resolu.h): the first axis is the scanline order, the second the order within
+    # a scanline; Y grows upwards, X to the right ("-Y … +X …": top row first, left to right)
+    from iblkit.io.rgbe import float_to_rgbe, rgbe_to_float
+    a = np.random.default_rng(2).random((5, 7, 3)).astype(np.float32) + 0.5
+    q = float_to_rgbe(a)
+    major, _, minor, _ = res.split()
+    if major[1] == "Y":  # scanlines are rows
+        lines = q if major[0] == "-" else q[::-1]
+        lines = lines if minor[0] == "+" else lines[:, ::-1]
+    else:  # scanlines are columns
+        lines = q.transpose(1, 0, 2)
+        lines = lines if major[0] == "+" else lines[::-1]
+        lines = lines if minor[0] == "-" else lines[:, ::-1]
+    (tmp_path / "o.hdr").write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n" + res.encode() + b"\n"
+                                     + np.ascontiguousarray(lines).tobytes())
+    got, meta = read_rgbe(tmp_path / "o.hdr")
+    assert np.array_equal(got, rgbe_to_float(q)), res
+    assert meta["orientation"] == f"{major} {minor}"
+
+
+def test_half_overflow_is_reported_not_silent(tmp_path):
+    from iblkit.io.images import check_half_range, half_overflow
+    a = np.ones((4, 4, 3), np.float32)
+    assert half_overflow(a * 65504) is None
+    a[1, 2, 0] = 1e6
+    with pytest.raises(IblkitError, match="1 values exceed"):
+        check_half_range(tmp_path / "x.exr", a)
+    with pytest.warns(RuntimeWarning, match="infinite"):
+        write_image(tmp_path / "x.exr", a, half=True)
+
+
+@pytest.mark.parametrize("ext", ["jpg", "png", "tif", "exr", "hdr", "pfm"])
+def test_truncated_files_of_every_format_are_errors(tmp_path, ext):
+    # a cut-off JPEG decodes "successfully" in libjpeg (gray rows, a warning): it must still be refused
+    a = np.random.default_rng(0).random((64, 80, 3)).astype(np.float32)
+    write_image(tmp_path / f"full.{ext}", a)
+    raw = (tmp_path / f"full.{ext}").read_bytes()
+    for frac in (0.3, 0.9):
+        (tmp_path / f"cut.{ext}").write_bytes(raw[: int(len(raw) * frac)])
+        with pytest.raises(IblkitError, match=f"cut.{ext}"):
+            load_image(tmp_path / f"cut.{ext}", native=True)
+    assert load_image(tmp_path / f"full.{ext}").pixels.shape == (64, 80, 3)

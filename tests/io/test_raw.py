@@ -49,3 +49,17 @@ def test_corrupt_raw_is_a_clear_error(tmp_path):
     (tmp_path / "bad.nef").write_bytes(b"\0" * 4096)
     with pytest.raises(IblkitError, match="bad.nef"):
         load_image(tmp_path / "bad.nef")
+
+
+def test_raw_brackets_share_one_white_point(tmp_path):
+    # LibRaw by default takes a frame's own maximum as its white point once it passes 75 % of the white level;
+    # a bracket peaking at 95 % of white would come out 5 % too bright against its darker neighbour
+    h, w = 32, 48
+    y, x = np.mgrid[0:h, 0:w]
+    scene = 100.0 + 80.0 * x  # peaks at 3860 = 94 % of 4095: no clipping in either frame
+    a = load_image(write_dng(tmp_path / "a.dng", np.rint(scene), exposure=(1, 125)), native=True).pixels
+    b = load_image(write_dng(tmp_path / "b.dng", np.rint(scene / 2), exposure=(1, 250)), native=True).pixels
+    inner = (slice(2, -2), slice(2, -2))
+    ratio = a[inner].astype(float) / np.maximum(b[inner].astype(float), 1)
+    assert np.median(ratio) == pytest.approx(2.0, rel=0.005)
+    assert (a < 65535).all()  # nothing was clipped: the ratio is the exposure ratio, nothing else

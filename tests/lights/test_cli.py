@@ -120,3 +120,22 @@ def test_mirror_ball_probe_and_regions_drawn_on_it(tmp_path, capsys):
     from iblkit.probe import latlong_solid_angles
     sun_power = 500.0 * np.sum((d @ sun > np.cos(np.radians(3))) * latlong_solid_angles(128, 256))
     assert abs(doc["lights"][0]["irradiance"][0] / sun_power - 1) < 0.01
+
+
+@pytest.mark.parametrize("flags", [["--sources"], ["--count", "64"], ["--sources", "--count", "16"]])
+def test_cli_lights_json_renders_like_the_map(tmp_path, probe, flags):
+    # iblkit lights … → lights.json (+ residual) → iblkit render with `lights`: a white diffuse
+    # ball sees the same mean radiance as under the map itself (power is kept exactly; the
+    # lights' cones blur the map, which a diffuse ball barely sees)
+    render_mod = pytest.importorskip("iblkit.render")
+    out = tmp_path / "l"
+    assert main(["lights", str(probe), "--out", str(out), *flags, "--quiet"]) == 0
+    ball = {"camera": {"position": [0, 0, 10], "look_at": [0, 0, 0], "projection": "orthographic",
+                       "ortho_height": 2.2, "width": 16, "height": 16},
+            "objects": [{"name": "b", "sphere": {"radius": 1.0}, "material": {"type": "diffuse", "reflectance": 1.0}}]}
+    by_map = render_mod.render({**ball, "environment": {"file": str(probe)}}, spp=256, aovs=("mask",))
+    by_lights = render_mod.render({**ball, "lights": str(out / "lights.json")}, spp=256, aovs=()).image
+    on = by_map.aovs["mask.b"] > 0.999
+    ratio = by_lights[on].mean() / by_map.image[on].mean()
+    tol = 0.01 if flags == ["--sources"] else 0.03          # exact split vs. a light set
+    assert abs(ratio - 1) < tol, ratio

@@ -26,13 +26,8 @@ def _env(a):
 
 
 def _lights_for_renderer(lights):
-    """lights.json as a dict. The renderer's loader (render/schema.py) does not yet accept the
-    agreed keys ``source_image`` and ``label``: they are dropped here (reported to the lead)."""
-    doc = lights_document(lights)
-    doc.pop("source_image")
-    for x in doc["lights"]:
-        x.pop("label")
-    return doc
+    """lights.json as a dict, every key as the lights stage writes it."""
+    return lights_document(lights, source_image="probe.exr")
 
 
 def _stats(a, a2, b, b2, name):
@@ -49,14 +44,15 @@ def _stats(a, a2, b, b2, name):
 
 def test_lights_json_file_is_accepted(tmp_path, sky):
     # The agreed schema, read by the renderer from the file itself.
-    export_lights(tmp_path, median_cut_Debevec2005(sky, 4))
+    ls = median_cut_Debevec2005(sky, 4)
+    export_lights(tmp_path, ls, source_image=tmp_path / "probe.exr")
     scene = {"camera": CAMERA, "objects": OBJECTS, "lights": str(tmp_path / "lights.json")}
-    try:
-        render_mod.load_scene(scene)
-    except Exception as e:  # noqa: BLE001
-        if "unknown key" in str(e):
-            pytest.xfail(f"renderer does not accept the agreed lights.json keys yet: {e}")
-        raise
+    suns = render_mod.load_scene(scene).spec["suns"]
+    assert len(suns) == 4
+    for s, d, om, rad in zip(suns, ls.directions, ls.solid_angles, ls.radiance):
+        np.testing.assert_allclose(s["direction"], d / np.linalg.norm(d), atol=1e-12)
+        np.testing.assert_allclose(2 * np.pi * s["one_minus_cos"], om, rtol=1e-12)
+        np.testing.assert_allclose(s["radiance"], rad, rtol=1e-12)
 
 
 def test_median_cut_64_vs_full_map(small_real_maps, capsys):

@@ -117,3 +117,44 @@ def test_console_exit_codes(tmp_path, ll_file):
     bad = subprocess.run([sys.executable, "-m", "iblkit.cli", "convert", str(ll_file), str(tmp_path / "x.exr"),
                           "--to", "nope"], capture_output=True, text=True)
     assert bad.returncode == 2 and "unknown panorama format" in bad.stderr and not (tmp_path / "x.exr").exists()
+
+
+def test_negative_and_infinite_input(tmp_path, capsys):
+    img = render("latlong", 8).astype(np.float32)
+    out = tmp_path / "out.exr"
+    # a broken map: refused, named, nothing written
+    bad = img.copy()
+    bad[2, 3] = -5.0
+    write_image(tmp_path / "neg.exr", bad)
+    rc, _, err = _run(capsys, tmp_path / "neg.exr", out, "--to", "cube")
+    assert rc == 2 and "neg.exr: image holds negative values in 1 pixel" in err and not out.exists()
+    rc, o, _ = _run(capsys, tmp_path / "neg.exr", out, "--to", "cube", "--clamp-negative", "--json")
+    assert rc == 0 and json.loads(o)["clamped_pixels"] == 1 and load_image(out).pixels.min() >= 0
+    out.unlink()
+    # lossy-compression dust (as DWAB leaves in Blender's maps): kept, counted, converted
+    dust = img.copy()
+    dust[2, 3, 0] = -1e-6 * float(img.max())
+    write_image(tmp_path / "dust.exr", dust)
+    rc, o, _ = _run(capsys, tmp_path / "dust.exr", out, "--to", "cube", "--json")
+    assert rc == 0 and json.loads(o)["negative_pixels"] == 1 and json.loads(o)["clamped_pixels"] == 0
+    out.unlink()
+    inf = img.copy()
+    inf[1, 1, 2] = np.inf
+    write_image(tmp_path / "inf.exr", inf)
+    rc, _, err = _run(capsys, tmp_path / "inf.exr", out, "--to", "cube")
+    assert rc == 2 and "inf.exr" in err and "Inf" in err and not out.exists()
+
+
+def test_square_input_without_metadata_says_what_it_assumed(tmp_path, capsys):
+    write_image(tmp_path / "sq.hdr", render("angular", 16).astype(np.float32))
+    rc, _, err = _run(capsys, tmp_path / "sq.hdr", tmp_path / "o.exr", "--to", "latlong")
+    assert rc == 0 and "taken as a mirror ball" in err and "--from angular" in err
+    rc, _, err = _run(capsys, tmp_path / "sq.hdr", tmp_path / "o2.exr", "--from", "angular", "--to", "latlong")
+    assert rc == 0 and "note" not in err
+
+
+@pytest.mark.parametrize("args,needle", [(["--supersample", "1000"], "between 1 and 64"),
+                                         (["--size", "100000"], "too large")])
+def test_absurd_sizes_are_refused_not_attempted(tmp_path, ll_file, capsys, args, needle):
+    rc, _, err = _run(capsys, ll_file, tmp_path / "o.exr", "--to", "latlong", *args)
+    assert rc == 2 and needle in err and "Traceback" not in err and not (tmp_path / "o.exr").exists()

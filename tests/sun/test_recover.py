@@ -9,7 +9,7 @@ import pytest
 from iblkit.cli import main as cli
 from iblkit.errors import IblkitError
 from iblkit.io import read_image, write_image
-from iblkit.sun import (SUN_JSON_KEYS, angle_between_deg, calibrate_sun_inputs, diffuse_sphere_normals,
+from iblkit.sun import (SUN_JSON_KEYS, angle_between_deg, diffuse_sphere_normals,
                         load_sun_json, recover_sun, recover_sun_from_shoot, sun_diffuse_sphere,
                         sun_disk_coverage, write_sun_outputs)
 
@@ -186,3 +186,44 @@ def test_sun_dev_from_brackets(shared_data):
     # both α methods agree, and the residual is at the photograph's noise level
     assert np.allclose(res.alpha_region_mean, res.alpha_wls, rtol=0.01)
     assert np.all(res.residual_wls < 0.02)
+
+
+def test_wrong_given_direction_is_flagged():
+    # a given direction far from the saturated region, and a verification that cannot match: both warned
+    probe, never, gray, s, sun = analytic_case()
+    res = recover_sun(probe, never, gray, direction=(0.0, 1.0, 0.3))
+    assert res.found and res.rms_error > 0.05
+    assert any("from the saturated region" in w for w in res.warnings)
+    assert any("verification RMS" in w for w in res.warnings)
+    assert recover_sun(probe, never, gray).warnings == []
+
+
+def test_gray_sphere_not_framed_like_the_probe():
+    probe, never, gray, s, sun = analytic_case()
+    small = np.zeros_like(gray)
+    small[32:96, 32:96] = gray[::2, ::2]          # the sphere at half size in the middle of the frame
+    with pytest.raises(IblkitError, match="not framed like the probe"):
+        recover_sun(probe, never, small)
+
+
+def test_glint_with_the_suns_footprint_is_told_apart_by_the_gray_sphere():
+    # a saturated glint exactly the shape of the sun's footprint (the mirror image across the ball's
+    # vertical axis): the footprint cannot choose, the gray sphere's shading does
+    probe, never, gray, s, sun = analytic_case()
+    glint = np.fliplr(never)
+    probe = probe.copy()
+    probe[glint] = np.array([1.0, 0.9, 1.2], np.float32)   # clipped at what it really is: consistent data
+    res = recover_sun(probe, never | glint, gray)
+    assert res.direction_source == "detected" and angle_between_deg(res.direction, s) < 0.05
+    assert np.all(np.abs(res.radiance / sun - 1) < 1e-3), res.radiance / sun
+    # the glint comes first in scan order, so the footprint alone would have taken it
+    assert "explains the gray sphere best" in res.detection["reason"]
+
+
+def test_negative_sun_is_an_error():
+    # a gray sphere darker than the incomplete probe alone explains (wrong calibration or framing)
+    probe, never, gray, s, sun = analytic_case()
+    dim = (0.8 * np.array([1.0, 0.9, 1.2]) * np.ones_like(gray)).astype(np.float32)
+    with pytest.raises(IblkitError, match="not positive") as e:
+        recover_sun(probe, never, dim)
+    assert e.value.exit_code == 3

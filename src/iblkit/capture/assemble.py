@@ -87,10 +87,21 @@ def _resolve_response(infos, response, lam, n_samples, seed, offsets):
     if any(fi.kind == KIND_FLOAT for fi in infos):
         raise IblkitError(f"--response {r}: float frames are linear already", path=f0.path,
                           hint="use --response linear for OpenEXR/HDR/PFM frames")
+    levels = min(int(f0.max_code) + 1, 1024)
+    if r == "debevec" and not (np.isfinite(lam) and lam >= 0):
+        raise IblkitError(f"the smoothness λ must be a finite number ≥ 0, got {lam}", hint="e.g. --lambda 10")
     if n_samples is None:
         # Debevec & Malik: N(P−1) > (Z_max − Z_min); twice that, and at least 100
-        levels = min(int(f0.max_code) + 1, 1024)
         n_samples = max(100, int(np.ceil(2 * levels / max(1, len(infos) - 1))))
+    else:
+        # Debevec: N(P−1) > L − 1, fewer leave the solve underdetermined; Robertson takes ≥ 10⁴ anyway
+        n_min = levels // max(1, len(infos) - 1) + 1 if r == "debevec" else 1
+        if int(n_samples) != n_samples or n_samples < n_min:
+            raise IblkitError(f"{n_samples} samples cannot determine a {levels}-level response from "
+                              f"{len(infos)} frames" + (f" (Debevec & Malik: N·(P−1) > {levels - 1})"
+                                                         if r == "debevec" else ""),
+                              hint=f"use --samples {2 * n_min} or more, or leave it out (automatic)")
+        n_samples = int(n_samples)
     samples = sample_stack(infos, n_samples if r == "debevec" else max(n_samples, 10000), seed=seed,
                            offsets=offsets)
     ex = [fi.exposure for fi in infos]

@@ -279,10 +279,11 @@ def read_frame_pixels(fi: FrameInfo) -> np.ndarray:
         bad = ~np.isfinite(px)
         if bad.any():
             n = int(bad.any(axis=2).sum())
-            raise IblkitError(f"{n} pixels are NaN or infinite", path=fi.path,
+            raise IblkitError(f"{n} pixel{'s are' if n != 1 else ' is'} NaN or infinite", path=fi.path,
                               hint="float frames must hold finite linear values; fix the export")
         if (px < 0).any():
             n = int((px < 0).any(axis=2).sum())
-            raise IblkitError(f"{n} pixels are negative (min {float(px.min()):.4g})", path=fi.path,
+            raise IblkitError(f"{n} pixel{'s are' if n != 1 else ' is'} negative (min {float(px.min()):.4g})",
+                              path=fi.path,
                               hint="linear frames cannot hold negative radiance; clamp them at 0 first")
     return px

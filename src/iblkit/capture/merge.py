@@ -30,6 +30,7 @@ Merges:
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -153,12 +154,34 @@ def _frame_order_check(infos, means) -> None:
     order = np.argsort([fi.exposure for fi in infos])
     for a, b in zip(order, order[1:]):
         ma, mb = means[a], means[b]
-        if infos[b].exposure > infos[a].exposure * 1.1 and mb < ma * 0.98 - 0.5:
+        # 10 % + 1 code of slack: the means come from a 1/49 subsample, which in a nearly black frame holds a
+        # few bright pixels, and a shift of the camera puts other pixels under it (measured: 6 % between the two
+        # darkest memorial frames moved by a few pixels)
+        if infos[b].exposure > infos[a].exposure * 1.1 and mb < ma * 0.9 - 1.0:
             raise IblkitError(
                 f"frame is darker (mean code {mb:.1f}) than {infos[a].path} (mean {ma:.1f}) although its "
                 f"exposure is longer ({infos[b].exposure:.4g} vs {infos[a].exposure:.4g})",
                 path=infos[b].path,
                 hint="the exposure times do not match the frames: check the order of --times (file order)")
+
+
+def _check_duplicate(fi, sub: np.ndarray, digests: dict, sat) -> None:
+    """Two frames with identical pixels are one file given twice under two exposure times.
+
+    Real brackets always differ (different exposure, noise); the order check cannot see this case
+    because the two frames are equally bright. A subsample (every 7th row and column) is hashed, if it
+    holds recorded mid-tones: frames that are only black and clipped (a noise-free render of a sun on
+    black) may well be identical at two exposures.
+    """
+    if sub.size == 0 or not ((sub > sub.min()) & (sub < np.asarray(sat, dtype=np.float64))).any():
+        return
+    key = hashlib.blake2b(np.ascontiguousarray(sub).tobytes(), digest_size=16).digest()
+    other = digests.get(key)
+    if other is not None:
+        raise IblkitError(f"frame has exactly the same pixels as {other.path} although their exposures differ "
+                          f"({fi.exposure:.4g} vs {other.exposure:.4g})", path=fi.path,
+                          hint="the same frame was given twice (a copied file?): pass each bracket once")
+    digests[key] = fi
 
 
 def _shift(px: np.ndarray, dy: int, dx: int) -> np.ndarray:
@@ -223,6 +246,7 @@ def _stream_frames(infos, sat, black, tables, float_fn, log_domain, offsets, des
     i_long, i_short = int(np.argmax(ex)), int(np.argmin(ex))
     order = np.argsort(ex)[::-1]  # longest first: it tells the clipping level
     means = np.zeros(len(infos))
+    digests: dict = {}
     scratch = threading.local()
     sat_codes = None
     for k in progress(order, total=len(order), desc=desc):
@@ -230,15 +254,22 @@ def _stream_frames(infos, sat, black, tables, float_fn, log_domain, offsets, des
         px = read_frame_pixels(fi)
         if px.shape[2] > C:
             px = px[:, :, :C]
-        if offsets is not None:
-            px = _shift(px, *offsets[k])
         if sat_codes is None:
             sat_codes = detect_saturation(px, fi.max_code) if sat is None else sat
             sat_codes = _per_channel(sat_codes, C, "saturation")
+            if fi.max_code is not None and np.any(sat_codes > fi.max_code):
+                raise IblkitError(f"saturation level {sat_codes.tolist()} lies above the frame's largest code value "
+                                  f"{fi.max_code:g}: clipped pixels would count as recorded", path=fi.path,
+                                  hint=f"give --saturation ≤ {fi.max_code:g} (or leave it out: read from the data)")
             if np.any(sat_codes <= black):
                 raise IblkitError(f"saturation level {sat_codes.tolist()} is not above the black level "
                                   f"{black.tolist()}", path=fi.path, hint="check --saturation / black level")
-        means[k] = float(np.minimum(px[::7, ::7].astype(np.float32), sat_codes.astype(np.float32)).mean())
+        # brightness and identity of the frame as given (before alignment repeats its borders)
+        sub = px[::7, ::7]
+        means[k] = float(np.minimum(sub.astype(np.float32), sat_codes.astype(np.float32)).mean())
+        _check_duplicate(fi, sub, digests, sat_codes)
+        if offsets is not None:
+            px = _shift(px, *offsets[k])
         if px.dtype.kind == "f" or tables is None:
             thr = sat_codes.astype(np.float32) if px.dtype.kind == "f" else \
                 np.minimum(np.ceil(sat_codes), np.iinfo(px.dtype).max).astype(px.dtype)

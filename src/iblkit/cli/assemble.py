@@ -1,6 +1,7 @@
 """``iblkit assemble``: HDR radiance map (and never-recorded mask) from bracketed exposures."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from iblkit.cli import add_output_flags, report
@@ -36,6 +37,9 @@ def register(sub) -> None:
     g.add_argument("--calibration", help="calibration .json (iblkit calibrate / shoot.json): multiply by "
                                          "lens_ratio / mirror_reflectivity, or its 'scale'")
     p.add_argument("--half", action="store_true", help="write half-float OpenEXR")
+    p.add_argument("--preview", metavar="PNG", help="also write an sRGB PNG preview (never used by the pipeline)")
+    p.add_argument("--exposure", type=float, metavar="EV",
+                   help="preview exposure in stops (default: automatic, log-average of recorded pixels → 0.18)")
     add_output_flags(p)
     p.set_defaults(func=run)
 
@@ -52,6 +56,14 @@ def _numbers(text, name):
 
 
 def run(args) -> int:
+    try:
+        return _run(args)
+    except MemoryError:
+        from iblkit.errors import IblkitError
+        raise IblkitError("not enough memory for the assembly", hint="merge smaller frames, or free memory") from None
+
+
+def _run(args) -> int:
     from iblkit.capture import (assemble_hdr, calibration_scale, hdr_summary, load_calibration, parse_scale,
                                 parse_times, plot_response, read_times_file, save_response, summary_line)
     from iblkit.errors import IblkitError
@@ -64,10 +76,23 @@ def run(args) -> int:
     if args.mask and Path(args.mask).suffix.lower() not in SUPPORTED_WRITE:
         raise IblkitError(f"cannot write a mask as '{Path(args.mask).suffix}'", path=args.mask,
                           hint="use .png, .tif or .exr")
+    if args.plot_response and Path(args.plot_response).suffix.lower() != ".png":
+        raise IblkitError(f"the response plot is a PNG, not '{Path(args.plot_response).suffix}'",
+                          path=args.plot_response)
+    if args.preview and Path(args.preview).suffix.lower() != ".png":
+        raise IblkitError(f"the preview is a PNG, not '{Path(args.preview).suffix}'", path=args.preview)
+    if args.exposure is not None and not args.preview:
+        raise IblkitError("--exposure sets the preview's exposure: give --preview PNG too")
+    if args.exposure is not None and not math.isfinite(args.exposure):
+        raise IblkitError(f"--exposure must be a finite number of stops, got {args.exposure}")
     resolved_inputs = {Path(f).resolve() for f in args.frames}
-    for o in (args.out, args.mask, args.save_response, args.plot_response):
-        if o and Path(o).resolve() in resolved_inputs:
+    outputs = [o for o in (args.out, args.mask, args.save_response, args.plot_response, args.preview) if o]
+    for o in outputs:
+        if Path(o).resolve() in resolved_inputs:
             raise IblkitError("output would overwrite an input frame", path=o)
+    if len({Path(o).resolve() for o in outputs}) < len(outputs):
+        raise IblkitError("two outputs have the same file name", path=args.out,
+                          hint="--out, --mask, --preview, --save-response and --plot-response must differ")
     times = None
     if args.times:
         times = read_times_file(args.times[1:]) if args.times.startswith("@") else parse_times(args.times)
@@ -84,19 +109,35 @@ def run(args) -> int:
         raise IblkitError("--save-response/--plot-response need a non-linear response (--response debevec, "
                           "robertson or a file)")
     summary = hdr_summary(res)
-    # Write everything or nothing: outputs go to temporary files renamed at the end.
-    write_image(out, res.radiance, half=args.half)
+    if args.half and out.suffix.lower() == ".exr":
+        from iblkit.io.images import check_half_range
+        check_half_range(out, res.radiance)
+    # Write everything or nothing: each file is written atomically, and a failure removes those already written.
+    written = []
     try:
+        write_image(out, res.radiance, half=args.half)
+        written.append(out)
         if args.mask:
             write_image(args.mask, res.never_recorded.astype("float32"))
+            written.append(Path(args.mask))
         if args.save_response:
             save_response(args.save_response, res.response)
+            written.append(Path(args.save_response))
         if args.plot_response:
             plot_response(args.plot_response, res.response)
+            written.append(Path(args.plot_response))
+        if args.preview:
+            from iblkit.io import write_preview
+            from iblkit.io.preview import auto_exposure
+            ev = args.exposure if args.exposure is not None else auto_exposure(res.radiance, mask=~res.never_recorded)
+            write_preview(args.preview, res.radiance, exposure=ev)
+            written.append(Path(args.preview))
+            summary["preview_exposure"] = ev
     except BaseException:
-        out.unlink(missing_ok=True)
+        for w in written:
+            w.unlink(missing_ok=True)
         raise
-    summary.update(out=str(out), mask=args.mask, offsets=res.offsets,
+    summary.update(out=str(out), mask=args.mask, preview=args.preview, offsets=res.offsets,
                    response_params=(res.response.params if res.response is not None else None))
     report(args, summary, f"{out}: " + summary_line(summary))
     return 0

@@ -38,25 +38,36 @@ def register(sub) -> None:
         q.set_defaults(func=run)
 
 
+def _linear_image(path):
+    """The image as linear float (H, W, 3); 8-bit files are refused: camera JPEG/PNG are gamma-encoded."""
+    from iblkit.errors import IblkitError
+    from iblkit.io import load_image
+    img = load_image(path, normalize=False)
+    if not img.is_float and img.bits <= 8:
+        raise IblkitError("8-bit image: its code values are gamma-encoded, not proportional to light", path=path,
+                          hint="calibrate on linear images: assembled HDR (iblkit assemble), RAW or 16-bit linear TIFF")
+    px = img.pixels
+    return px[:, :, :3] if px.shape[2] >= 3 else px[:, :, :1].repeat(3, axis=2)
+
+
 def run(args) -> int:
     from iblkit.capture import (MACBETH_WHITE, lens_transmission_ratio, mirror_reflectivity, parse_region,
                                 parse_scale, sample_reflectance, save_calibration)
-    from iblkit.io import read_image
 
     if args.kind == "lens":
-        a = read_image(args.reference, normalize=False)
-        b = read_image(args.other, normalize=False)
+        a = _linear_image(args.reference)
+        b = _linear_image(args.other)
         r = parse_region(args.region)
         value = lens_transmission_ratio(a, r, b, parse_region(args.other_region) if args.other_region else r,
                                         path=args.other)
         key, label = "lens_ratio", "lens ratio"
     elif args.kind == "reflectance":
-        img = read_image(args.image, normalize=False)
+        img = _linear_image(args.image)
         std = MACBETH_WHITE if args.macbeth_white else parse_scale(args.standard_reflectance)
         value = sample_reflectance(img, parse_region(args.sample), parse_region(args.standard), std, path=args.image)
         key, label = args.key, "reflectance"
     else:
-        img = read_image(args.image, normalize=False)
+        img = _linear_image(args.image)
         value = mirror_reflectivity(img, parse_region(args.direct), parse_region(args.reflected), path=args.image)
         key, label = "mirror_reflectivity", "mirror reflectivity"
     if args.write:

@@ -86,7 +86,10 @@ def _run(args) -> int:
         line += (f"\n  vs truth: composite rel. RMSE {100 * t['rel_rmse_image']:.2f} % (shadows "
                  f"{100 * t.get('rel_rmse_shadow', float('nan')):.2f} %), albedo median error "
                  f"{100 * t.get('albedo_median_rel_error', float('nan')):.2f} %")
-    for w in res.warnings:
-        line += f"\n  warning: {w}"
     report(args, s, line)
+    if not args.json:
+        # warnings are not chatter: they go to stderr even with --quiet (--json carries them)
+        import sys
+        for w in res.warnings:
+            print(f"iblkit composite: warning: {w}", file=sys.stderr)
     return 0

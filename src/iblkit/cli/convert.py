@@ -54,6 +54,16 @@ def register(subparsers) -> None:
     p.add_argument("--radius", type=float, metavar="R", help="ball radius in pixels")
     p.add_argument("--hidden-deg", type=float, default=20.0,
                    help="half-angle (degrees) of the cone behind the ball that is filled and masked (default 20)")
+    cal = p.add_mutually_exclusive_group()
+    cal.add_argument("--scale", metavar="R,G,B", help="multiply the radiance by r,g,b (a radiometric calibration)")
+    cal.add_argument("--calibration", metavar="CAL.json",
+                     help="calibration .json (iblkit calibrate / shoot.json): multiply by its 'scale', else by "
+                          "lens_ratio / mirror_reflectivity")
+    p.add_argument("--clamp-negative", action="store_true",
+                   help="set negative input values to 0 (default: keep the tiny ones lossy compression leaves, "
+                        "refuse a map with more than 1e-4 of its sum negative)")
+    p.add_argument("--preview", metavar="PNG", help="also write an sRGB PNG preview of the output")
+    p.add_argument("--exposure", type=float, metavar="EV", help="preview exposure in stops (default: automatic)")
     add_output_flags(p)
     p.set_defaults(func=run)
 
@@ -96,6 +106,17 @@ def _check_paths(args) -> None:
             raise IblkitError(f"cannot write '{p.suffix}' files", path=p, hint="use one of " + ", ".join(SUPPORTED_WRITE))
     if args.mask_out and Path(args.mask_out).resolve() in (out.resolve(), src.resolve()):
         raise IblkitError("--mask-out must differ from the input and the output", path=args.mask_out)
+    if args.preview:
+        pv = Path(args.preview)
+        if pv.suffix.lower() != ".png":
+            raise IblkitError(f"the preview is a PNG, not '{pv.suffix}'", path=pv)
+        if pv.resolve() in (out.resolve(), src.resolve()) or \
+                (args.mask_out and pv.resolve() == Path(args.mask_out).resolve()):
+            raise IblkitError("--preview must differ from the input, the output and the mask", path=pv)
+    if args.exposure is not None and not args.preview:
+        raise IblkitError("--exposure sets the preview's exposure: give --preview PNG too")
+    if args.exposure is not None and not np.isfinite(args.exposure):
+        raise IblkitError(f"--exposure must be a finite number of stops, got {args.exposure}")
 
 
 @contextlib.contextmanager
@@ -110,6 +131,15 @@ def _about(path):
 
 
 def run(args) -> int:
+    try:
+        return _run(args)
+    except MemoryError:
+        from iblkit.errors import IblkitError
+        raise IblkitError("not enough memory for the conversion", hint="use a smaller --size or fewer/smaller "
+                          "inputs, or free memory") from None
+
+
+def _run(args) -> int:
     from iblkit import probe
     from iblkit.io import load_image, write_image
     t0 = time.perf_counter()
@@ -127,11 +157,40 @@ def run(args) -> int:
         raise IblkitError("--center/--radius need --crop-ball")
     image = load_image(args.input, normalize=True)
     pixels = image.pixels
+    if not image.is_float and image.bits <= 8 and not (args.quiet or args.json):
+        print(f"iblkit convert: note: {args.input} is an 8-bit image, gamma-encoded in practice: it is resampled "
+              "as it is (code values / 255), not as radiance; assemble an HDR first for lighting",
+              file=sys.stderr)
     if not np.all(np.isfinite(pixels)):
         bad = int((~np.isfinite(pixels)).any(axis=-1).sum())
-        raise IblkitError(f"image contains NaN or Inf values in {bad} pixels", path=args.input,
+        raise IblkitError(f"image contains NaN or Inf values in {bad} pixel{'s' if bad != 1 else ''}", path=args.input,
                           hint="fix or mask those pixels first")
-    summary: dict = {"input": str(args.input), "output": str(args.output)}
+    # Lossy OpenEXR compression (DWAA/DWAB: the Blender/Poly Haven maps) leaves tiny negative values, ≤ 4e-6 of
+    # the map's absolute sum on the shared data; they pass through untouched (the resampling is linear). More
+    # than 1e-4 of it is no compression noise but a broken map: refused unless --clamp-negative.
+    n_neg = int((pixels < 0).any(axis=-1).sum()) if image.is_float else 0
+    clamped = 0
+    if n_neg:
+        rgb = pixels[..., :3] if pixels.shape[2] >= 3 else pixels
+        share = float(-np.minimum(rgb, 0).sum(dtype=np.float64) / max(np.abs(rgb).sum(dtype=np.float64), 1e-300))
+        if args.clamp_negative:
+            pixels, clamped = np.maximum(pixels, 0.0), n_neg
+        elif share > 1e-4:
+            raise IblkitError(f"image holds negative values in {n_neg} pixel{'s' if n_neg != 1 else ''} "
+                              f"(min {float(pixels.min()):.4g}, {share:.2%} of the absolute sum): radiance "
+                              f"cannot be negative", path=args.input,
+                              hint="fix the export, or pass --clamp-negative to set them to 0")
+    scale = None
+    if args.scale or args.calibration:
+        from iblkit.capture import apply_calibration, calibration_scale, load_calibration, parse_scale
+        scale = parse_scale(args.scale) if args.scale else calibration_scale(load_calibration(args.calibration))
+        if pixels.shape[2] == 4:  # leave alpha alone
+            scale = np.append(scale, 1.0)
+        with _about(args.input):
+            pixels = apply_calibration(pixels, scale if pixels.shape[2] != 1 else scale[:1])
+    summary: dict = {"input": str(args.input), "output": str(args.output),
+                     "scale": None if scale is None else np.asarray(scale).tolist(), "negative_pixels": n_neg,
+                     "clamped_pixels": clamped}
     if args.dst is None and not args.crop_ball:
         raise IblkitError("--to FMT is required", hint="e.g. --to latlong; formats: " + ", ".join(probe.FORMATS))
     dst = probe.resolve(args.dst or "mirrorball", args.dst_conv)
@@ -163,6 +222,10 @@ def run(args) -> int:
                 src = probe.detect_format(image)
                 if args.src_conv:
                     src = probe.resolve(src.fmt, args.src_conv)
+                guessed = not (image.metadata.get("iblkit:format") or image.envmap)
+                if guessed and src.fmt == "mirrorball" and not (args.quiet or args.json):
+                    print(f"iblkit convert: note: {args.input} has no format metadata; a square image is taken "
+                          "as a mirror ball (give --from angular for an angular map)", file=sys.stderr)
             probe.check_shape(src.fmt, pixels.shape[0], pixels.shape[1], src.convention)
     p_in = probe.integrate(pixels, src.fmt, src.convention)
     if direct:
@@ -182,9 +245,26 @@ def run(args) -> int:
             and not (args.quiet or args.json):
         print(f"iblkit convert: note: {args.output} is an 8/16-bit format; values above 1 are clipped "
               f"(max {float(out.max()):.3g}); write .exr to keep the dynamic range", file=sys.stderr)
-    write_image(args.output, out, half=args.half, metadata=meta)
-    if args.mask_out:
-        write_image(args.mask_out, mask.astype(np.float32))
+    if args.half and Path(args.output).suffix.lower() == ".exr":
+        from iblkit.io.images import check_half_range
+        check_half_range(args.output, out)
+    written = []
+    try:
+        write_image(args.output, out, half=args.half, metadata=meta)
+        written.append(Path(args.output))
+        if args.mask_out:
+            write_image(args.mask_out, mask.astype(np.float32))
+            written.append(Path(args.mask_out))
+        if args.preview:
+            from iblkit.io import write_preview
+            from iblkit.io.preview import auto_exposure
+            ev = args.exposure if args.exposure is not None else auto_exposure(out, mask=~mask)
+            write_preview(args.preview, out, exposure=ev)
+            summary["preview"], summary["preview_exposure"] = str(args.preview), ev
+    except BaseException:
+        for w in written:
+            w.unlink(missing_ok=True)
+        raise
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.where(p_in != 0, p_out / p_in, np.nan)
     summary.update({

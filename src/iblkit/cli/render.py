@@ -19,15 +19,19 @@ def _int(name):
 def register(subparsers) -> None:
     p = subparsers.add_parser("render", help="path-trace a scene file (IBL + explicit sun)",
                               description="Render a TOML/JSON scene (docs/scene-format.md) with iblkit's "
-                                          "Mitsuba 3 integrator to a float32 EXR.")
+                                          "Mitsuba 3 integrator to a float32 EXR.",
+                              epilog="example: iblkit render scene.toml --out render.exr --spp 256 "
+                                     "--aov albedo,normal,depth,mask --preview render.png")
     p.add_argument("scene", help="scene file (.json or .toml)")
     p.add_argument("--out", "-o", required=True, help="output radiance image (.exr)")
-    p.add_argument("--spp", type=_int("--spp"), default=None, help="samples per pixel (default: the scene's)")
+    p.add_argument("--spp", type=_int("--spp"), default=None, help="samples per pixel (default: the scene's render.spp, else 64)")
     p.add_argument("--time", type=float, default=None, metavar="S",
-                   help="time budget in seconds: progressive passes until it is spent")
+                   help="time budget in seconds: progressive passes until it is spent (--spp or the scene's "
+                        "render.spp, if given, caps the samples)")
     p.add_argument("--seed", type=_int("--seed"), default=None, help="random seed (same seed, same image)")
     p.add_argument("--max-depth", type=_int("--max-depth"), default=None,
-                   help="path vertices (Mitsuba convention: 2 = direct only; Cycles bounces B = B + 2)")
+                   help="path vertices after the camera (Mitsuba convention: 2 = direct light only, "
+                        "-1 = unbounded; Cycles max_bounces B ↔ --max-depth B+2)")
     p.add_argument("--aov", default="", help="comma-separated AOVs to write next to --out: "
                                              "albedo,normal,depth,mask")
     p.add_argument("--preview", default=None, help="also write a tone-mapped PNG preview here")
@@ -44,6 +48,11 @@ def run(args) -> int:
         raise IblkitError("--out must be a float image (.exr, .hdr or .pfm)", path=out)
     aovs = tuple(a.strip() for a in args.aov.split(",") if a.strip())
     scene = load_scene(args.scene)
+    inputs = set(scene.input_files())
+    for target in (out, args.preview):
+        if target is not None and str(Path(target).resolve()) in inputs:
+            raise IblkitError("refusing to overwrite an input of the scene", path=target,
+                              hint="write the render somewhere else")
     res = render(scene, spp=args.spp, seed=args.seed, aovs=aovs, time_budget=args.time,
                  max_depth=args.max_depth)
     written = write_render(res, out, preview=args.preview, aovs=bool(aovs))

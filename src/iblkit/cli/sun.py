@@ -41,7 +41,9 @@ def register(subparsers) -> None:
     sun.add_argument("--sun-diameter", type=float, default=None, metavar="DEG",
                      help="angular diameter (default: the shoot's, else 0.53)")
     sun.add_argument("--direction", metavar="X,Y,Z", help="use this sun direction (probe frame)")
-    sun.add_argument("--time", metavar="ISO8601", help="date and time of the shoot (solar position; UTC if no zone)")
+    sun.add_argument("--time", metavar="ISO8601",
+                     help="date and time of the shoot (solar position; UTC if no zone): the sun's direction when "
+                          "none is detected or given, else a cross-check (the angle is reported)")
     sun.add_argument("--lat", type=float, metavar="DEG", help="latitude (north positive)")
     sun.add_argument("--lon", type=float, metavar="DEG", help="longitude (east positive)")
     sun.add_argument("--north-yaw", type=float, default=0.0, metavar="DEG",
@@ -75,9 +77,6 @@ def run(args) -> int:
                             write_sun_outputs)
 
     rotation = rotation_matrix(args.rotate) if args.rotate else None
-    if args.direction and args.time:
-        raise IblkitError("give either --direction or --time/--lat/--lon as the sun's direction, "
-                          "the solar position is then only a cross-check", path="--direction")
     kw = dict(direction=_triple(args.direction, "--direction") if args.direction else None,
               solar=_solar(args), alpha_method=args.alpha_method, require_sun=args.require_sun,
               integration_size=args.integration_size or None)
@@ -139,4 +138,8 @@ def run(args) -> int:
     else:
         line = f"no sun found: {res.detection['reason'] if res.detection else res.method}; probe unchanged"
     report(args, summary, line + f"\n  → {args.out}")
+    if not args.json:
+        import sys
+        for w in res.warnings:
+            print(f"iblkit sun: warning: {w}", file=sys.stderr)
     return 0

@@ -24,7 +24,8 @@ from iblkit.composite.local_scene import (LocalSurface, SurfaceMesh, default_gro
 from iblkit.composite.metrics import relative_rmse, shadow_region, truth_metrics
 from iblkit.composite.objects import ObjectGeometry, check_objects, load_object_geometry, read_obj
 from iblkit.composite.pipeline import (CompositeResult, CompositeScene, HalfRenders, Lighting, build_local_meshes,
-                                       camera_from_vanishing_file, probe_rotation,
+                                       camera_from_vanishing_file, check_sun_not_in_environment, probe_rotation,
+                                       sun_in_environment,
                                        composite_figure, composite_scene, composite_scene_file, composite_shoot, downsample_scene,
                                        lighting_from_shoot, load_composite_scene, recover_albedo,
                                        render_local_scene, scene_from_dict, solve_camera_from_points,
@@ -42,4 +43,5 @@ __all__ = [
     "CompositeResult", "CompositeScene", "HalfRenders", "Lighting", "camera_from_vanishing_file", "probe_rotation", "build_local_meshes", "composite_figure", "composite_scene",
     "composite_scene_file", "composite_shoot", "downsample_scene", "lighting_from_shoot", "load_composite_scene", "recover_albedo",
     "render_local_scene", "scene_from_dict", "solve_camera_from_points", "write_composite_outputs",
+    "sun_in_environment", "check_sun_not_in_environment",
 ]

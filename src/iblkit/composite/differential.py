@@ -97,7 +97,7 @@ def check_albedo_range(r: AlbedoRange, *, max_fraction: float = 0.2) -> str | No
             "recovered from the probe is far too weak for the plate",
             hint="is the sun missing from the probe (saturated and not recovered)? run `iblkit sun` or give "
                  "the sun explicitly; else check the calibration, the camera and the ground plane "
-                 "(see albedo_out_of_range.png)", exit_code=3)
+                 "(--max-albedo-violation 1 writes albedo.exr and albedo_out_of_range.png anyway)", exit_code=3)
     if r.count_above or r.count_below:
         return (f"albedo outside [0, 1] on {r.count_above} pixels above 1 and {r.count_below} below 0 "
                 f"of {r.covered} (mask in albedo_out_of_range.png); not clamped")

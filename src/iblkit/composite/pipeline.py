@@ -61,6 +61,7 @@ class Lighting:
     mapping: str = "mirrorball"
     rotation_deg: float | list = 0.0
     sun: dict | None = None
+    warnings: list = field(default_factory=list)   # from the sun stage (reported with the composite's)
 
     _grid: np.ndarray | None = field(default=None, repr=False)
 
@@ -97,6 +98,71 @@ class Lighting:
                         "diameter_deg": float(self.sun["diameter_deg"]),
                         "radiance": [float(x) for x in self.sun["radiance"]]}
         return d
+
+
+def sun_in_environment(lighting: Lighting, *, margin_deg: float = 1.5, n: int = 48) -> float | None:
+    """Flux of the environment map around the explicit sun, as a fraction of the sun's own flux.
+
+    With an explicit sun the environment must be the probe *without* it
+    (``probe_nosun.exr``): a probe that still holds the sun (``probe_complete.exr``,
+    or an unclipped HDR) lights the scene with the sun twice. The excess over
+    the surrounding sky, ∫_cone (L − L_ring) dω with the cone of radius
+    a + ``margin_deg`` about the sun (a its angular radius; the margin covers
+    the probe's pixel blur) and L_ring the median over the annulus out to twice
+    that radius, is compared with L_sun · 2π(1 − cos a) on the mean of the
+    channels. Sampled bilinearly on an n×n grid across the cone. Returns None
+    when there is no sun or the map cannot be sampled.
+    """
+    if lighting.sun is None:
+        return None
+    from iblkit.probe import sample
+    img = lighting.probe
+    try:
+        if not isinstance(img, np.ndarray):
+            from iblkit.io import read_image
+            img = read_image(img, channels=3)
+        img = np.maximum(np.nan_to_num(np.asarray(img, np.float32)[..., :3]), 0.0)
+        R = np.asarray(lighting.rotation_deg, float)
+        if R.shape != (3, 3):
+            R = np.asarray(probe_rotation(lighting.rotation_deg), float)
+        s = R.T @ np.asarray(lighting.sun["direction"], float)          # world → probe frame
+        s /= np.linalg.norm(s)
+        a = math.radians(float(lighting.sun["diameter_deg"])) / 2.0
+        rho = a + math.radians(margin_deg)
+        t1 = np.cross(s, [0.0, 1.0, 0.0] if abs(s[1]) < 0.9 else [1.0, 0.0, 0.0])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(s, t1)
+
+        def cone(r0, r1):
+            # stratified polar grid, equal solid angle per sample
+            cu = np.cos(r0) - (np.cos(r0) - np.cos(r1)) * (np.arange(n) + 0.5)[:, None] / n
+            ph = 2 * np.pi * (np.arange(4 * n) + 0.5)[None, :] / (4 * n)
+            st = np.sqrt(1 - cu * cu)
+            d = (cu[..., None] * s + (st * np.cos(ph))[..., None] * t1 + (st * np.sin(ph))[..., None] * t2)
+            L = np.asarray(sample(img, lighting.mapping, d.reshape(-1, 3)), np.float64).reshape(-1, 3)
+            return L, 2 * np.pi * (np.cos(r0) - np.cos(r1))
+
+        L_in, om_in = cone(0.0, rho)
+        L_ring, _ = cone(rho, 2 * rho)
+    except Exception:  # noqa: BLE001 - a check, never a reason to fail on a map it cannot read this way
+        return None
+    excess = (L_in.mean(axis=0) - np.median(L_ring, axis=0)) * om_in
+    sun_flux = np.asarray(lighting.sun["radiance"], float) * 2 * np.pi * (1 - math.cos(a))
+    den = float(sun_flux.mean())
+    return float(excess.mean() / den) if den > 0 else None
+
+
+def check_sun_not_in_environment(lighting: Lighting, source=None, *, limit: float = 0.25) -> float | None:
+    """Refuse an environment that still contains the explicit sun (it would light the scene twice)."""
+    r = sun_in_environment(lighting)
+    if r is not None and r > limit:
+        raise IblkitError(f"the environment map already contains the sun: {r:.2f} × the explicit sun's flux lies "
+                          "in the map around the sun's direction, so the sun would be counted twice",
+                          path=source if source is not None else (lighting.probe if isinstance(lighting.probe, str)
+                                                                 else "environment"),
+                          hint="use the probe without the sun (probe_nosun.exr from `iblkit sun`) as the "
+                               "environment, or drop the explicit sun and light with the complete probe")
+    return r
 
 
 @dataclass
@@ -372,11 +438,13 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
     if not np.isfinite(plate).all():
         raise IblkitError("the plate has NaN or infinite pixels", path=cs.plate_path)
     warns = list(cs.camera_solve.warnings) if cs.camera_solve is not None else []
+    warns += list(getattr(cs.lighting, "warnings", []) or [])
     geoms = [load_object_geometry(o, None, f"objects[{i}]") for i, o in enumerate(cs.objects)]
     ground = next((s for s in cs.local if s.kind == "plane"), None)
     warns += check_objects(geoms, cam, ground.point if ground is not None else None,
                            ground.normal if ground is not None else None)
     sun_dir = cs.lighting.sun["direction"] if cs.lighting.sun is not None else None
+    sun_in_env = check_sun_not_in_environment(cs.lighting)
     meshes = build_local_meshes(cam, cs.local, geoms, sun_dir)
     timings["local_scene_s"] = time.perf_counter() - t0
 
@@ -429,6 +497,8 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         stats["plate_reproduction_median_rel"] = float(np.median(rel))
         stats["plate_reproduction_p99_rel"] = float(np.quantile(rel, 0.99))
     stats["firefly_pixels"] = int((np.abs(relnoise).max(-1) > 0.5).sum())
+    if sun_in_env is not None:
+        stats["sun_flux_in_environment"] = sun_in_env   # ≈ 0 for a probe without the sun
     if cs.truth:
         from iblkit.composite.metrics import truth_metrics
         stats["truth"] = truth_metrics(comp, albedo, cover, plate, cs.truth, relnoise=relnoise)
@@ -539,8 +609,9 @@ def _objects_absolute(objs: list, base: Path) -> list[dict]:
 def solve_camera_from_points(points_csv, width: int, height: int, *, vfov_deg: float | None = None) -> CameraSolve:
     """``--points``: solve the plate camera from a CSV of x_px, y_px, X, Y, Z.
 
-    With ≥ 6 points the focal length is solved unless ``vfov_deg`` is given;
-    with 4–5 points ``vfov_deg`` is required.
+    With ≥ 6 points the focal length is solved too (the points replace the
+    scene's camera; a solved field of view more than 2 % from ``vfov_deg`` is
+    warned about); with 4–5 points ``vfov_deg`` is required and kept.
     """
     xy, XYZ = read_points_csv(points_csv)
     if len(xy) < 6 and vfov_deg is None:
@@ -590,6 +661,9 @@ def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None
     shoot_json = folder / "shoot.json"
     if not shoot_json.is_file():
         raise IblkitError("not a shoot folder (no shoot.json)", path=folder)
+    if out_dir is not None and Path(out_dir).resolve() == folder.resolve():
+        raise IblkitError("the output folder is the shoot folder: the composite's files (object_mask.exr …) "
+                          "would overwrite the shoot's own", path=out_dir, hint="give --out a folder of its own")
     cal = json.loads(shoot_json.read_text())
     scene_path = folder / cal.get("scene", "scene.json")
     plate_path = folder / cal.get("plate", "plate.exr")
@@ -632,7 +706,8 @@ def lighting_from_shoot(folder) -> Lighting:
     if getattr(sr, "found", True) and getattr(sr, "radiance", None) is not None:
         sun = {"direction": np.asarray(sr.direction, float).tolist(), "diameter_deg": float(sr.diameter_deg),
                "radiance": np.asarray(sr.radiance, float).tolist()}
-    return Lighting(probe=probe, mapping="mirrorball", rotation_deg=0.0, sun=sun)
+    return Lighting(probe=probe, mapping="mirrorball", rotation_deg=0.0, sun=sun,
+                    warnings=[f"sun stage: {w}" for w in getattr(sr, "warnings", [])])
 
 
 def _sun_result_probe_nosun(sr) -> np.ndarray:
@@ -820,13 +895,38 @@ def _lighting_from_dict(d, base: Path, source) -> Lighting:
             sun = json.loads(p.read_text())
         except ValueError as e:
             raise IblkitError(f"cannot parse: {e}", path=p) from None
+    sun_src = str(base / d["sun"]) if isinstance(d.get("sun"), str) else source
+    if sun is not None and not isinstance(sun, dict):
+        raise IblkitError("the sun must be a table (direction, diameter_deg, radiance) or a sun.json path",
+                          path=source)
+    if sun is not None and sun.get("direction", 0) is None:
+        # `iblkit sun` found no sun (overcast): the probe is the whole light
+        sun = None
     if sun is not None:
         for k in ("direction", "diameter_deg", "radiance"):
             if k not in sun:
-                raise IblkitError(f"the sun needs {k!r}", path=source)
-        dvec = R @ np.asarray(sun["direction"], float)
-        sun = {"direction": (dvec / np.linalg.norm(dvec)).tolist(), "diameter_deg": float(sun["diameter_deg"]),
-               "radiance": [float(x) for x in np.broadcast_to(np.asarray(sun["radiance"], float), (3,))]}
+                raise IblkitError(f"the sun needs {k!r}", path=sun_src)
+        try:
+            dvec = np.asarray(sun["direction"], float).reshape(3)
+            rad = np.broadcast_to(np.asarray(sun["radiance"], float), (3,))
+            diam = float(sun["diameter_deg"])
+        except (TypeError, ValueError):
+            raise IblkitError("the sun's direction must be 3 numbers, radiance 1 or 3, diameter_deg 1",
+                              path=sun_src) from None
+        if not (np.all(np.isfinite(dvec)) and np.linalg.norm(dvec) > 0 and np.all(np.isfinite(rad))
+                and np.all(rad >= 0) and 0 < diam < 30):
+            raise IblkitError(f"implausible sun: direction {dvec.tolist()}, radiance {rad.tolist()}, "
+                              f"diameter {diam}°", path=sun_src,
+                              hint="a unit direction, radiance ≥ 0 in plate units, the full angular diameter in °")
+        if sun.get("rotation") is not None:
+            # a sun.json written with `iblkit sun --rotate` is in a world frame already: back to the probe's
+            try:
+                dvec = np.asarray(sun["rotation"], float).reshape(3, 3).T @ dvec
+            except ValueError:
+                raise IblkitError("the sun's 'rotation' must be a 3×3 matrix", path=sun_src) from None
+        dvec = R @ dvec
+        sun = {"direction": (dvec / np.linalg.norm(dvec)).tolist(), "diameter_deg": diam,
+               "radiance": [float(x) for x in rad]}
     return Lighting(probe=f, mapping=env.get("mapping", "mirrorball"), rotation_deg=R.tolist(), sun=sun)
 
 

@@ -85,6 +85,11 @@ def run_demo(out: str | Path, *, shoot: str | Path | None = None, spp: int | Non
         kwargs = {} if spp is None else {"spp": spp}
         res = composite_shoot(shoot, out / "composite", **kwargs)
         summary["composite"] = res.summary() if hasattr(res, "summary") else {"out": str(out / "composite")}
+        truth = (getattr(res, "stats", None) or {}).get("truth")
+        if truth:
+            say(f"   vs the shoot's truth composite: relative RMSE {100 * truth['rel_rmse_image']:.2f} % over the image, "
+                f"{100 * truth['rel_rmse_shadow']:.2f} % in the shadows, ground albedo median error "
+                f"{100 * truth['albedo_median_rel_error']:.2f} % ({truth['excluded_pixels']} noisy pixels excluded)")
         files = getattr(res, "outputs", None) or {}
         say(f"composite: {_rel(out / 'composite')}/ — " +
             (", ".join(sorted(Path(v).name for v in files.values())) if files else "composite.exr, composite.png"))

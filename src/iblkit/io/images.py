@@ -214,6 +214,12 @@ def load_image(path: str | os.PathLike, *, normalize: bool = False, subimage: in
         if data is None:
             raise IblkitError(f"cannot decode pixels: {_short(inp.geterror() or oiio.geterror())}",
                               path=path, hint="the file is truncated or corrupt; re-export it")
+        # a decoder may return pixels *and* an error: libjpeg fills a cut-off JPEG with gray rows and
+        # reports "Premature end of JPEG file"; those rows are not data
+        local_err = inp.geterror()
+        if local_err and any(k in local_err.lower() for k in ("premature end", "truncat", "unexpected end")):
+            raise IblkitError(f"cannot decode pixels: {_short(local_err)}", path=path,
+                              hint="the file is truncated; re-export or copy it again")
         meta = {a.name: a.value for a in spec.extra_attribs}
         names = tuple(spec.channelnames)
     finally:
@@ -291,6 +297,28 @@ def atomic_output(path: str | os.PathLike, *, suffix: str | None = None):
         raise
 
 
+HALF_MAX = 65504.0
+
+
+def half_overflow(pixels: np.ndarray) -> str | None:
+    """What half-float storage would destroy in *pixels*: finite values beyond ±65504 become ±Inf (or None)."""
+    arr = np.asarray(pixels)
+    over = np.abs(arr) > np.float32(HALF_MAX)
+    over &= np.isfinite(arr)
+    n = int(np.count_nonzero(over))
+    if not n:
+        return None
+    return (f"{n} values exceed half float's largest value {HALF_MAX:g} (largest {float(np.abs(arr[over]).max()):.4g}) "
+            f"and would become infinite")
+
+
+def check_half_range(path, pixels: np.ndarray) -> None:
+    """Raise :class:`IblkitError` naming *path* if writing *pixels* as half float would lose values."""
+    msg = half_overflow(pixels)
+    if msg:
+        raise IblkitError(msg, path=path, hint="write full float (drop --half), or scale the image down first")
+
+
 def write_image(path: str | os.PathLike, pixels: np.ndarray, *, half: bool = False,
                 metadata: dict | None = None, compression: str = "zip", bits: int | None = None) -> Path:
     """Write *pixels* (H, W[, C]) atomically; the format follows the extension.
@@ -327,6 +355,11 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, half: bool = Fal
     if ext == ".exr":
         fmt = oiio.HALF if half else oiio.FLOAT
         data = arr
+        if half:
+            msg = half_overflow(arr)
+            if msg:  # callers that must not lose data check first (check_half_range); here: say it
+                import warnings
+                warnings.warn(f"{path}: {msg}", RuntimeWarning, stacklevel=2)
     else:
         depth = bits or (16 if ext in (".tif", ".tiff") else 8)
         allowed = {".tif": (8, 16, 32), ".tiff": (8, 16, 32), ".png": (8, 16)}.get(ext, (8,))
@@ -352,6 +385,8 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, *, half: bool = Fal
             if tf is None:
                 raise IblkitError(f"envmap must be 'latlong' or 'cube', not {value!r}", path=path)
             spec.attribute("textureformat", tf)
+        elif key in ("ExposureTime", "FNumber", "Exif:ExposureTime", "Exif:FNumber") and isinstance(value, int):
+            spec.attribute(key, float(value))  # EXIF rationals: OpenImageIO drops an int-typed attribute
         else:
             spec.attribute(key, value)
     with atomic_output(path) as tmp:

@@ -1,7 +1,8 @@
 """Camera RAW decoding (LibRaw through ``rawpy``), linear for HDR assembly.
 
-``rawpy.postprocess`` with gamma (1, 1), no auto-brightening, 16-bit output,
-the camera's white balance, and no rotation, so code values stay proportional
+``rawpy.postprocess`` with gamma (1, 1), no auto-brightening, no per-frame
+white-point adjustment (``adjust_maximum_thr=0``), 16-bit output, the camera's
+white balance, and no rotation, so code values stay proportional
 to sensor exposure (up to the white-balance gains). Sensor saturation is
 decided on the *undemosaiced* data (a CFA site at or above the white level):
 demosaicing and the colour matrix smear clipped values, so each RGB pixel whose
@@ -70,8 +71,11 @@ def read_raw(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
     with raw:
         meta = _metadata(raw)
         try:
+            # adjust_maximum_thr=0: LibRaw's default (0.75) takes a frame's own data maximum as its white point
+            # when it exceeds 75 % of the white level, i.e. scales each bracket differently (measured: +5.5 % on
+            # a frame peaking at 95 % of white): that would break linearity *between* frames
             rgb = raw.postprocess(gamma=(1, 1), no_auto_bright=True, output_bps=16, use_camera_wb=True,
-                                  user_flip=0, highlight_mode=rawpy.HighlightMode.Clip)
+                                  user_flip=0, highlight_mode=rawpy.HighlightMode.Clip, adjust_maximum_thr=0.0)
             vis = raw.raw_image_visible
             clipped = vis >= (raw.white_level - 1) if raw.white_level > 0 else np.zeros(vis.shape, bool)
         except Exception as e:

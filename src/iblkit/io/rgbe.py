@@ -98,12 +98,16 @@ def _decode_scanlines(data: bytes, pos: int, nlines: int, width: int, path) -> n
                     pos += 1
                     if count > 128:
                         count -= 128
-                        if x + count > width or pos >= n:
+                        if pos >= n:
+                            _fail(path, f"truncated in scanline {y} of {nlines}")
+                        if x + count > width:
                             _fail(path, f"run overflows scanline {y}")
                         row[x:x + count] = data[pos]
                         pos += 1
                     else:
-                        if count == 0 or x + count > width or pos + count > n:
+                        if pos + count > n:
+                            _fail(path, f"truncated in scanline {y} of {nlines}")
+                        if count == 0 or x + count > width:
                             _fail(path, f"bad literal run in scanline {y}")
                         row[x:x + count] = np.frombuffer(mv[pos:pos + count], dtype=np.uint8)
                         pos += count

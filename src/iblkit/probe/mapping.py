@@ -606,6 +606,11 @@ def size_for(fmt: str, n: int, convention: str | None = None):
     return {"latlong": (n, 2 * n), "cube": (6 * n, n), "cross": (4 * n, 3 * n)}.get(fmt, (n, n))
 
 
+#: limits of :func:`resample`: k × k sub-samples per pixel (the automatic k is ≤ 16), output samples (4 GiB float32)
+MAX_SUPERSAMPLE = 64
+MAX_OUTPUT_SAMPLES = 1 << 30
+
+
 def resample(image, src_fmt: str, dst_fmt: str, size=None, rotation=None, *,
              src_convention: str | None = None, dst_convention: str | None = None,
              supersample: int | None = None, filter: str = "bilinear", max_samples: int = 1 << 19):
@@ -637,6 +642,9 @@ def resample(image, src_fmt: str, dst_fmt: str, size=None, rotation=None, *,
     else:
         h, w = (int(v) for v in size)
     nd = check_shape(df, h, w, dc)
+    if h * w * img.shape[2] > MAX_OUTPUT_SAMPLES:
+        raise IblkitError(f"an output of {w}×{h} pixels is too large ({h * w * img.shape[2] * 4 / 2 ** 30:.1f} GiB "
+                          f"as float32; at most {MAX_OUTPUT_SAMPLES // 3:,} RGB pixels)", hint="ask for a smaller --size")
     if filter not in ("bilinear", "nearest"):
         raise _unknown("filter", filter, ("bilinear", "nearest"))
     rot = as_rotation(rotation)
@@ -645,8 +653,9 @@ def resample(image, src_fmt: str, dst_fmt: str, size=None, rotation=None, *,
         k = int(np.clip(np.ceil(2.0 * ratio), 2, 16))
     else:
         k = int(supersample)
-        if k < 1:
-            raise IblkitError(f"supersample must be ≥ 1, got {supersample}")
+        if not 1 <= k <= MAX_SUPERSAMPLE:
+            raise IblkitError(f"supersample must be between 1 and {MAX_SUPERSAMPLE}, got {supersample}",
+                              hint="k × k sub-samples per output pixel; the automatic choice is 2 … 16")
     off = (np.arange(k) + 0.5) / k - 0.5
     out = np.zeros((h, w, img.shape[2]), dtype=np.float32)
     rows_per = max(1, int(max_samples // (w * k * k)))

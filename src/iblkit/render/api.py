@@ -25,6 +25,7 @@ class Scene:
     source: str | None = None
     _env_cache: np.ndarray | None = field(default=None, repr=False)
     _bitmap_cache: dict = field(default_factory=dict, repr=False)
+    _env_mapping: tuple | None = field(default=None, repr=False)
 
     @property
     def object_names(self) -> list[str]:
@@ -34,20 +35,66 @@ class Scene:
         """'file: key' for messages."""
         return f"{self.source}: {key}" if self.source else key
 
+    def input_files(self) -> list[str]:
+        """Every file the scene reads (probe, textures, meshes), absolute."""
+        files = []
+        env = self.spec.get("environment") or {}
+        if isinstance(env.get("file"), str):
+            files.append(env["file"])
+        for o in self.spec["objects"]:
+            if isinstance(o.get("mesh"), str):
+                files.append(o["mesh"])
+            if isinstance(o["material"].get("texture"), str):
+                files.append(o["material"]["texture"])
+        for a in self.spec["area_lights"]:
+            if isinstance(a.get("mesh"), str):
+                files.append(a["mesh"])
+        if self.source:
+            files.append(self.source)
+        return [str(Path(f).resolve()) for f in files]
+
     def environment_image(self) -> np.ndarray:
-        env = self.spec["environment"]
-        if self._env_cache is None:
-            f = env["file"]
-            if isinstance(f, np.ndarray):
-                self._env_cache = np.asarray(f, np.float32)
-            else:
-                from iblkit.io import read_image
-                try:
-                    self._env_cache = read_image(f, channels=3, normalize=True)
-                except IblkitError as e:
-                    raise IblkitError(f"environment.file: the probe {f} cannot be loaded: {e.message}",
-                                      path=self.source, hint=e.hint) from None
+        """The environment's pixels, float32 (H, W, 3)."""
+        self._load_environment()
         return self._env_cache
+
+    def environment_mapping(self) -> tuple[str, str | None]:
+        """(mapping, convention) of the environment; ``"auto"`` is resolved from the file's
+        tags (iblkit's, OpenEXR ``envmap``) or its aspect ratio (:func:`iblkit.probe.detect_format`)."""
+        env = self.spec["environment"]
+        if env["mapping"] != "auto":
+            return env["mapping"], env.get("convention")
+        self._load_environment()
+        return self._env_mapping
+
+    def _load_environment(self) -> None:
+        env = self.spec["environment"]
+        if self._env_cache is not None:
+            return
+        from iblkit import probe
+        f = env["file"]
+        if isinstance(f, np.ndarray):
+            img, meta_src = np.asarray(f, np.float32), np.asarray(f)
+        else:
+            from iblkit.io import load_image
+            try:
+                im = load_image(f, normalize=True)
+            except IblkitError as e:
+                raise IblkitError(f"environment.file: the probe {f} cannot be loaded: {e.message}",
+                                  path=self.source, hint=e.hint) from None
+            px = im.pixels
+            img = px[..., :3] if px.ndim == 3 and px.shape[2] >= 3 else \
+                np.repeat((px if px.ndim == 3 else px[..., None])[..., :1], 3, axis=2)
+            meta_src = im
+        if env["mapping"] == "auto":
+            try:
+                m = probe.detect_format(meta_src)
+            except IblkitError as e:
+                raise IblkitError(f"environment.file: cannot tell the probe's format: {e.message}",
+                                  path=self.source, hint="give environment.mapping (e.g. \"iblkit\", "
+                                  "\"blender\", \"mirrorball\")") from None
+            self._env_mapping = (m.fmt, m.convention)
+        self._env_cache = np.ascontiguousarray(img, dtype=np.float32)
 
 
 @dataclass
@@ -68,6 +115,7 @@ class RenderResult:
     passes: int
     seconds: float
     variant: str = ""
+    inputs: list = field(default_factory=list)     # files the scene read (never overwritten)
 
     @property
     def samples_per_second(self) -> float:
@@ -129,7 +177,7 @@ def _with_overrides(scene: Scene, spp, seed, time_budget, max_depth, crop=None) 
         r["max_depth"] = int(max_depth)
     spec["render"] = r
     return Scene(spec=spec, source=scene.source, _env_cache=scene._env_cache,
-                 _bitmap_cache=scene._bitmap_cache)
+                 _bitmap_cache=scene._bitmap_cache, _env_mapping=scene._env_mapping)
 
 
 def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_AOVS,
@@ -141,12 +189,13 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
         the most that will be taken.
     seed : base seed; pass k gets its own sampler seed (``_pass_seed``), so identical
         (spp, seed) give identical images, and a budget run is a prefix of the fixed-spp run.
-    time_budget : seconds; passes of ``render.pass_spp`` samples run until the next one would
-        exceed it (at least one pass).
+    time_budget : seconds; passes (:func:`pass_schedule`) run while the next one fits at the
+        last pass's rate, then one shorter power-of-two pass takes what is left (at least one
+        pass). The N samples taken equal the fixed-spp run of N (same seed, same image).
     aovs : any of "albedo", "normal", "depth", "mask" (first camera hit; mask = coverage).
     max_depth : overrides ``render.max_depth`` (Mitsuba convention, 2 = direct only).
-    crop : (row0, col0, height, width): render only this window of the frame (same pixels
-        as the full frame would have there).
+    crop : (row0, col0, height, width): render only this window of the frame (the pixels the
+        full frame has there, up to noise: the random numbers differ).
     """
     from iblkit import progress
     from iblkit._mitsuba import mitsuba
@@ -164,30 +213,40 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     r = sc.spec["render"]
     mscene, integ, names = build_mitsuba_scene(sc, aovs)
     base_scene._env_cache = sc._env_cache          # a Scene reused across renders loads its probe once
+    base_scene._env_mapping = sc._env_mapping
     budget = r["time_budget"]
     # spp: given, else 64; with a time budget it is a cap (default: run until the budget is spent)
     total = r["spp"] if r["spp"] is not None else (MAX_BUDGET_SPP if budget is not None else DEFAULT_SPP)
     cam = sc.spec["camera"]
     npix = cam["crop"][2] * cam["crop"][3] if cam.get("crop") else cam["width"] * cam["height"]
-    # passes of ≥ pass_spp samples and about 4M samples (small crops: fewer, larger passes);
-    # a function of (spp, size) only, so the same seed gives the same image
-    per_pass = min(total, max(r["pass_spp"], (1 << 22) // max(npix, 1) // r["pass_spp"] * r["pass_spp"]))
-    n_pass = -(-total // per_pass)
+    schedule = pass_schedule(total, npix, r["pass_spp"])
     acc = None
     taken = 0
+    k = 0
     t0 = time.perf_counter()
     bar_total = None if (budget is not None and r["spp"] is None) else total
     with progress.bar(total=bar_total, desc="render", unit="spp") as bar:
-        for k in range(n_pass):
-            n = min(per_pass, total - taken)
+        rate, last = None, False
+        for n in schedule:
+            if budget is not None and rate is not None:
+                # the next pass at the last pass's rate; if it does not fit, a last, smaller
+                # power-of-two pass uses what is left, so the budget run that took N samples is
+                # the fixed run of N samples (pass_schedule(N): same passes, seeds and image)
+                left = budget - (time.perf_counter() - t0)
+                if n / rate > left:
+                    fit = int(0.9 * left * rate)
+                    if fit < 1:
+                        break
+                    n, last = 1 << (min(fit, n).bit_length() - 1), True
             tp = time.perf_counter()
             img = mi.render(mscene, integrator=integ, spp=n, seed=_pass_seed(r["seed"], k))
             arr = np.array(img, dtype=np.float64)
             acc = arr * n if acc is None else acc + arr * n
             taken += n
+            k += 1
             bar.update(n)
-            dt = time.perf_counter() - tp
-            if budget is not None and (time.perf_counter() - t0) + dt > budget:
+            rate = n / max(time.perf_counter() - tp, 1e-9)
+            if last:
                 break
     seconds = time.perf_counter() - t0
     out = (acc / taken).astype(np.float32)
@@ -215,7 +274,32 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
         res_aovs["index"] = np.where(m.max(axis=-1, initial=0.0) > 0, idx, -1).astype(np.int32)
         c += len(names)
     return RenderResult(image=image, aovs=res_aovs, object_names=list(names), spp=taken,
-                        seed=r["seed"], passes=k + 1, seconds=seconds, variant=mi.variant())
+                        seed=r["seed"], passes=k, seconds=seconds, variant=mi.variant(),
+                        inputs=sc.input_files())
+
+
+#: Dr.Jit's LLVM backend splits a launch into blocks of 2^14 lanes run by different threads.
+#: Mitsuba takes a pixel's samples as consecutive lanes and adds them to the film atomically,
+#: so a pixel whose samples straddle two blocks sums them in a thread-dependent order (float
+#: results then differ in the last bits). A pass of 2^j ≤ 2^14 samples per pixel keeps every
+#: pixel inside one block: identical seeds give bit-identical images.
+MAX_PASS_SPP = 1 << 14
+
+
+def pass_schedule(total: int, npix: int, pass_spp: int = 16) -> list[int]:
+    """Samples per pixel of each pass of a *total*-spp render of *npix* pixels.
+
+    Full passes of P (a power of two: about 4M samples per pass, at least ``pass_spp``
+    rounded down to a power of two, at most :data:`MAX_PASS_SPP`), then the remainder as
+    descending powers of two. Passes are powers of two for determinism (see
+    :data:`MAX_PASS_SPP`); the schedule depends on (total, npix) only, so a time-budget run
+    that stopped after N samples repeats as the fixed run of N samples.
+    """
+    target = max(int(pass_spp), (1 << 22) // max(int(npix), 1))
+    P = 1 << (min(target, MAX_PASS_SPP, int(total)).bit_length() - 1)
+    full, rest = divmod(int(total), P)
+    tail = [1 << b for b in range(rest.bit_length() - 1, -1, -1) if rest >> b & 1]
+    return [P] * full + tail
 
 
 def _pass_seed(seed: int, k: int) -> int:
@@ -230,6 +314,13 @@ def write_render(result: RenderResult, path, *, preview=None, aovs: bool = True,
     """
     from iblkit.io import write_image, write_preview
     path = Path(path)
+    targets = [path] + ([Path(preview)] if preview is not None else [])
+    if aovs:
+        targets += [path.with_name(f"{path.stem}.{n}{path.suffix}") for n in result.aovs if n != "mask"]
+    clash = sorted({str(t.resolve()) for t in targets} & set(result.inputs))
+    if clash:
+        raise IblkitError(f"refusing to overwrite an input of the scene: {clash[0]}", path=clash[0],
+                          hint="write the render somewhere else")
     meta = {"iblkit:spp": str(result.spp), "iblkit:seed": str(result.seed),
             "iblkit:objects": ",".join(result.object_names)}
     meta.update(metadata or {})

@@ -24,7 +24,7 @@ def _srgb_to_linear(x):
     return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
-def load_texture(spec, key: str, *, default_encoding: str | None = None) -> np.ndarray:
+def load_texture(spec, key: str, *, default_encoding: str | None = None, scene_src=None) -> np.ndarray:
     """A texture file or array → linear float32 H×W×3 (decoded as ``texture_encoding`` says)."""
     src = spec["texture"]
     enc = spec.get("texture_encoding", "auto")
@@ -34,7 +34,11 @@ def load_texture(spec, key: str, *, default_encoding: str | None = None) -> np.n
             img = img / float(np.iinfo(src.dtype).max)
     else:
         from iblkit.io import load_image
-        im = load_image(src, normalize=True)
+        try:
+            im = load_image(src, normalize=True)
+        except IblkitError as e:
+            raise IblkitError(f"{key}: the texture {src} cannot be loaded: {e.message}", path=scene_src,
+                              hint=e.hint) from None
         img, is_float = im.pixels, im.is_float
     if img.ndim == 2:
         img = img[..., None]
@@ -52,17 +56,20 @@ def load_texture(spec, key: str, *, default_encoding: str | None = None) -> np.n
     return np.ascontiguousarray(img, dtype=np.float32)
 
 
-def _bitmap_texture(mi, spec, key, *, default_encoding=None):
-    img = load_texture(spec, key, default_encoding=default_encoding)
+def _bitmap_texture(mi, spec, key, *, default_encoding=None, scene_src=None):
+    img = load_texture(spec, key, default_encoding=default_encoding, scene_src=scene_src)
     return {"type": "bitmap", "bitmap": mi.Bitmap(img), "raw": True,
             "filter_type": spec.get("texture_filter", "bilinear"),
             "wrap_mode": spec.get("texture_wrap", "clamp")}
 
 
-def bsdf_dict(mi, m: dict, key: str) -> dict:
+def bsdf_dict(mi, m: dict, key: str, scene_src=None) -> dict:
     """One material of the scene schema → a Mitsuba BSDF dict."""
     t = m["type"]
-    refl = (_bitmap_texture(mi, m, f"{key}.texture") if "texture" in m else _rgb(mi, m.get("reflectance", 0.5)))
+    refl = None
+    if t in ("diffuse", "plastic"):
+        refl = (_bitmap_texture(mi, m, f"{key}.texture", scene_src=scene_src) if "texture" in m
+                else _rgb(mi, m.get("reflectance", 0.5)))
     if t == "diffuse":
         return {"type": "diffuse", "reflectance": refl}
     if t == "mirror":
@@ -173,7 +180,6 @@ def _check_mesh_file(path: str, key: str, scene_src=None):
 
 def _shape_dict(mi, o: dict, key: str, scene_src=None) -> dict | object:
     """One object of the schema → a Mitsuba shape dict (or a Mesh instance for arrays)."""
-    props = {}
     kind = o["kind"]
     M = np.asarray(o["transform"]) if o.get("transform") is not None else None
     if kind == "mesh":
@@ -212,7 +218,8 @@ def _shape_dict(mi, o: dict, key: str, scene_src=None) -> dict | object:
         F = np.array([[0, i, i + 1] for i in range(1, len(P) - 1)], np.uint32)
         n = np.cross(P[1] - P[0], P[2] - P[0])
         if np.linalg.norm(n) < 1e-12:
-            raise IblkitError(f"{key}.polygon: the first three points are collinear")
+            raise IblkitError(f"{key}.polygon: the first three points are collinear", path=scene_src,
+                              hint="start the polygon at a corner (fan triangulation from point 0)")
         return {"__arrays__": {"vertices": P.astype(np.float32), "faces": F}}
     raise AssertionError(kind)  # pragma: no cover
 
@@ -264,12 +271,13 @@ def build_mitsuba_scene(scene, aovs=()):
                                     "radiance": _rgb(mi, np.asarray(env["constant"]) * env["strength"])}
                 has_emitters = True
         else:
-            ck = (env["mapping"], env.get("convention"), env.get("resolution"))
+            mapping, conv = scene.environment_mapping()
+            ck = (mapping, conv, env.get("resolution"))
             bmp = scene._bitmap_cache.get(ck)
             if bmp is None:
                 img = scene.environment_image()
-                bmp = _env.to_mitsuba_bitmap(img, env["mapping"], env.get("convention"),
-                                             env.get("resolution"), source=scene.describe("environment.file"))
+                bmp = _env.to_mitsuba_bitmap(img, mapping, conv, env.get("resolution"),
+                                             source=scene.describe("environment.file"))
                 scene._bitmap_cache[ck] = bmp
             if env["strength"] > 0 and bmp.max() > 0:
                 d["environment"] = {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(bmp)),
@@ -290,14 +298,15 @@ def build_mitsuba_scene(scene, aovs=()):
         sid = f"obj{i}"
         sd = _shape_dict(mi, o, key, scene.source)
         m = o["material"]
-        bsdf = bsdf_dict(mi, m, f"{key}.material")
+        bsdf = bsdf_dict(mi, m, f"{key}.material", scene.source)
         extra = {}
         if m["type"] == "emissive":
-            rad = (_bitmap_texture(mi, m, f"{key}.material.texture", default_encoding=None)
+            rad = (_bitmap_texture(mi, m, f"{key}.material.texture", default_encoding=None,
+                                   scene_src=scene.source)
                    if "texture" in m else _rgb(mi, np.asarray(m["radiance"])))
             if "texture" in m and m["strength"] != 1.0:
                 # scale the texture itself (Mitsuba's area emitter has no scale of its own here)
-                img = load_texture(m, f"{key}.material.texture") * m["strength"]
+                img = load_texture(m, f"{key}.material.texture", scene_src=scene.source) * m["strength"]
                 rad = {**rad, "bitmap": mi.Bitmap(img)}
             elif "texture" not in m:
                 rad = _rgb(mi, np.asarray(m["radiance"]) * m["strength"])
@@ -364,7 +373,23 @@ def build_mitsuba_scene(scene, aovs=()):
     try:
         mscene = mi.load_dict(d)
     except RuntimeError as e:
-        raise IblkitError(f"Mitsuba could not build the scene: {_short(e)}", path=scene.source) from None
+        # name the scene key of the node Mitsuba complains about (its ids are ours: obj<i>, light<j>)
+        import re
+        m = re.search(r'dictionary node "((?:obj|light)\d+)"', str(e))
+        where = ""
+        if m:
+            sid = m.group(1)
+            i = int(sid.lstrip("objlight"))
+            if sid.startswith("obj"):
+                o = spec["objects"][i]
+                where = ("ground_plane" if o["name"] == "ground_plane" else f"objects[{i}]") + \
+                    (f".mesh ({o['mesh']})" if o["kind"] == "mesh" and isinstance(o["mesh"], str) else "")
+            else:
+                a = spec["area_lights"][i]
+                where = f"area_lights[{i}]" + (f".mesh ({a['mesh']})" if isinstance(a.get("mesh"), str) else "")
+        raise IblkitError(f"{where + ': ' if where else ''}Mitsuba could not build the scene: {_short(e)}",
+                          path=scene.source, hint="check the mesh file (finite vertices, valid face indices)"
+                          if ".mesh" in where else None) from None
     shapes = {s.id(): s for s in mscene.shapes()}
     cfg.has_emitters = has_emitters and len(mscene.emitters()) > 0
     cfg.camera_hidden = [shapes[s] for s in hidden_ids if s in shapes]

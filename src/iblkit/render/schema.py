@@ -27,10 +27,21 @@ PROBE_FORMATS = ("latlong", "mirrorball", "angular", "cross", "cube", "octahedra
 #: equal-area octahedral map) or a probe format (then ``convention`` picks its frame).
 MAPPINGS = LATLONG_CONVENTIONS + ("pbrt",) + PROBE_FORMATS
 
+#: Mitsuba 3's tabulated conductors (its ``conductor.material`` values, each checked to load).
+MITSUBA_CONDUCTORS = ("a-C", "Ag", "Al", "AlAs", "AlAs_palik", "AlSb", "AlSb_palik", "Au", "Be", "Be_palik", "Cr",
+                      "CsI", "CsI_palik", "Cu", "Cu_palik", "Cu2O", "Cu2O_palik", "CuO", "CuO_palik", "d-C",
+                      "d-C_palik", "Hg", "Hg_palik", "HgTe", "HgTe_palik", "Ir", "Ir_palik", "K", "K_palik", "Li",
+                      "Li_palik", "MgO", "MgO_palik", "Mo", "Mo_palik", "Na_palik", "Nb", "Nb_palik", "Ni_palik",
+                      "Rh", "Rh_palik", "Se", "Se_palik", "SiC", "SiC_palik", "SnTe", "SnTe_palik", "Ta",
+                      "Ta_palik", "Te", "Te_palik", "ThF4", "ThF4_palik", "TiC", "TiC_palik", "TiN", "TiN_palik",
+                      "TiO2", "TiO2_palik", "VC", "VC_palik", "V_palik", "VN", "VN_palik", "W")
+#: ``conductor.metal``: plain names → Mitsuba's symbols, and every symbol as itself. (Mitsuba has
+#: no iron, titanium or platinum data: those names are not offered rather than failing late.)
 METALS = {"gold": "Au", "silver": "Ag", "copper": "Cu", "aluminium": "Al", "aluminum": "Al",
-          "chrome": "Cr", "chromium": "Cr", "iron": "Fe", "titanium": "Ti", "nickel": "Ni",
-          "platinum": "Pt", "tungsten": "W", "Au": "Au", "Ag": "Ag", "Cu": "Cu", "Al": "Al",
-          "Cr": "Cr"}
+          "chrome": "Cr", "chromium": "Cr", "nickel": "Ni_palik", "tungsten": "W", "mercury": "Hg",
+          "iridium": "Ir", "molybdenum": "Mo", "rhodium": "Rh", "tantalum": "Ta", "beryllium": "Be",
+          "vanadium": "V_palik", "niobium": "Nb", "lithium": "Li", "potassium": "K", "sodium": "Na_palik",
+          **{m: m for m in MITSUBA_CONDUCTORS}}
 
 _TEXTURE_KEYS = {"texture", "texture_encoding", "texture_filter", "texture_wrap"}
 MATERIAL_KEYS = {
@@ -169,6 +180,12 @@ def validate_scene(raw: dict, base: Path | None = None, src=None) -> dict:
         suns += extra
     out["suns"] = suns
     if lights_env is not None:
+        if out["environment"] is not None:
+            # the residual is the rest of *that* probe: rendering it on top of another environment
+            # (or the full map it came from) would count light twice
+            raise _err("the lights file gives the environment (its residual_map); a scene 'environment' "
+                       "as well would light the scene twice", "environment", src,
+                       "remove 'environment', or extract the lights without a residual map")
         out["environment"] = lights_env
     al = raw.get("area_lights", [])
     if not isinstance(al, list):
@@ -288,9 +305,11 @@ def _environment(e, base, src):
     if "file" not in e:
         raise _err("missing (an environment image, or 'constant')", "environment.file", src)
     out["file"] = resolve(e["file"], base, "environment.file", src)
-    out["mapping"] = choice(e.get("mapping", "iblkit"), MAPPINGS, "environment.mapping", src)
+    out["mapping"] = choice(e.get("mapping", "auto"), MAPPINGS + ("auto",), "environment.mapping", src)
     conv = e.get("convention")
     if conv is not None:
+        if out["mapping"] == "auto":
+            raise _err("needs a 'mapping' (a probe format such as latlong)", "environment.convention", src)
         if out["mapping"] not in PROBE_FORMATS:
             raise _err(f"'{out['mapping']}' is already a lat-long convention; 'convention' is for formats "
                        f"({', '.join(PROBE_FORMATS)})", "environment.convention", src)
@@ -314,6 +333,9 @@ def _sun(s, base, src, where) -> dict:
             raise IblkitError(f"cannot read sun file: {e}", path=p) from None
         if not isinstance(d, dict):
             raise IblkitError("a sun.json must hold an object", path=p)
+        if "direction" in d and d["direction"] is None:
+            raise IblkitError("this sun.json holds no sun (direction null: the sun was not found)", path=p,
+                              hint=f"remove '{where}' from the scene, or re-run `iblkit sun`")
         # a sun.json carries more (uncertainties, time …): take what the renderer needs
         d = {k: d[k] for k in ("direction", "diameter_deg", "radiance", "irradiance", "illum") if k in d}
         return _sun(d, base, p, "sun")
@@ -356,25 +378,34 @@ def _lights_file(spec, base, src):
     fmt = d.get("format", "iblkit-lights/1")
     if fmt != "iblkit-lights/1":
         raise _err(f"unsupported format {fmt!r}", "lights.format", p, "expected 'iblkit-lights/1'")
+    ls = d.get("lights", [])
+    if not isinstance(ls, list):
+        raise _err("must be a list of lights", "lights.lights", p)
     suns = []
-    for i, L in enumerate(d.get("lights", [])):
+    for i, L in enumerate(ls):
         w = f"lights[{i}]"
         check_keys(L, {"type", "direction", "solid_angle", "radiance", "irradiance", "illum", "name",
                        "label", "pixels"}, w, p)
         choice(L.get("type", "disk"), ("disk",), f"{w}.type", p)
-        omega = num(L.get("solid_angle", 0), f"{w}.solid_angle", p, lo=0, hi=2 * math.pi, lo_open=True)
-        omc = omega / (2 * math.pi)
-        diam = 4 * math.degrees(math.asin(math.sqrt(omc / 2)))
-        s = {"direction": L.get("direction"), "diameter_deg": diam, "illum": L.get("illum", False)}
+        if "solid_angle" not in L:
+            raise _err("missing (sr of the light's region)", f"{w}.solid_angle", p)
+        # a region may be larger than a hemisphere (one light for a whole map: 4π); a cone of
+        # half-angle α covers Ω = 2π(1 − cos α) up to the full sphere (α = π), so any Ω ≤ 4π is a cone
+        omega = num(L["solid_angle"], f"{w}.solid_angle", p, lo=0, hi=4 * math.pi * (1 + 1e-9), lo_open=True)
+        omega = min(omega, 4 * math.pi)
+        if "direction" not in L:
+            raise _err("missing", f"{w}.direction", p)
+        dvec = np.array(vec(L["direction"], 3, f"{w}.direction", p))
+        if np.linalg.norm(dvec) < 1e-12:
+            raise _err("must not be zero", f"{w}.direction", p)
         if "radiance" in L:
-            s["radiance"] = L["radiance"]
+            rad = vec(L["radiance"], 3, f"{w}.radiance", p, positive=True)
         elif "irradiance" in L:
-            s["irradiance"] = L["irradiance"]
-        sun = _sun(s, lbase, p, w)
-        sun["one_minus_cos"] = omc
-        if "radiance" not in L:
-            sun["radiance"] = [x / omega for x in vec(L["irradiance"], 3, f"{w}.irradiance", p)]
-        suns.append(sun)
+            rad = [x / omega for x in vec(L["irradiance"], 3, f"{w}.irradiance", p, positive=True)]
+        else:
+            raise _err("missing (radiance or irradiance)", f"{w}.radiance", p)
+        suns.append({"direction": (dvec / np.linalg.norm(dvec)).tolist(), "one_minus_cos": omega / (2 * math.pi),
+                     "radiance": rad, "illum": boolean(L.get("illum", False), f"{w}.illum", p)})
     env = None
     if d.get("residual_map") is not None:
         env = {"file": resolve(d["residual_map"], lbase, "lights.residual_map", p), "mapping": "latlong",

@@ -17,7 +17,7 @@ def diverging_colormap(x: np.ndarray) -> np.ndarray:
 
 def verification_figure(real: np.ndarray, rendered: np.ndarray, mask: np.ndarray, *,
                         span: float | None = None, rms: float | None = None) -> tuple[np.ndarray, float]:
-    """Compose the figure as an sRGB image (N, 3N + N/8 + gaps, 3) and return it with the colour span.
+    """Compose the figure as an sRGB image (N + caption band, 3N + N/8 + gaps, 3) and return it with the span.
 
     (a) and (b) are tone-mapped with one exposure (the real sphere's 99th
     percentile at 0.9), (c) is (rendered − real)/mean(real), averaged over the
@@ -41,7 +41,24 @@ def verification_figure(real: np.ndarray, rendered: np.ndarray, mask: np.ndarray
     n = real.shape[0]
     gap = np.ones((n, max(2, n // 64), 3), np.float32)
     bar = diverging_colormap(np.linspace(1.0, -1.0, n))[:, None, :].repeat(max(4, n // 8), axis=1)
-    return np.concatenate([a, gap, b, gap, c, gap, bar], axis=1).astype(np.float32), span
+    strip = np.concatenate([a, gap, b, gap, c, gap, bar], axis=1).astype(np.float32)
+    rms_txt = "" if rms is None else f", RMS {100 * rms:.2f} %"
+    captions = [(0, "(a) real sphere"), (n + gap.shape[1], "(b) incomplete probe + sun"),
+                (2 * (n + gap.shape[1]), f"(c) (b - a)/mean(a), bar +/-{100 * span:.1f} %{rms_txt}")]
+    return _with_captions(strip, captions), span
+
+
+def _with_captions(strip: np.ndarray, captions: list) -> np.ndarray:
+    """Put a black caption band above *strip*: (x, text) pairs, white text (OpenCV's Hershey font)."""
+    import cv2
+    h = max(18, strip.shape[0] // 18)
+    band = np.zeros((h, strip.shape[1], 3), np.uint8)
+    scale = h / 44.0
+    for x, text in captions:
+        cv2.putText(band, text, (int(x) + 4, int(0.72 * h)), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255),
+                    max(1, int(round(h / 24))), cv2.LINE_AA)
+    # the strip is display-encoded already: the band's 8-bit values go in as they are
+    return np.concatenate([band.astype(np.float32) / 255.0, strip], axis=0)
 
 
 def write_verification_figure(path: str | os.PathLike, real: np.ndarray, rendered: np.ndarray,

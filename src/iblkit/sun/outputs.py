@@ -68,7 +68,7 @@ def rotate_sun(result: SunResult, rotation) -> SunResult:
 def sun_rad_text(result: SunResult) -> str:
     """sun.rad in exactly the form of the chapter's Table 6.7, with the solved radiance."""
     if not result.found or result.direction is None:
-        return "# sun.rad\n# no sun found: " + result.method + "\n"
+        return "# sun.rad\n# " + result.method + "\n"
     r, d = result.radiance, result.direction
     return ("# sun.rad\n"
             f"void light suncolor 0 0 3 {r[0]:.6g} {r[1]:.6g} {r[2]:.6g}\n"
@@ -154,4 +154,5 @@ def load_sun_json(path: str | os.PathLike) -> SunResult:
     return SunResult(found=direction is not None and bool(np.any(radiance > 0)), direction=direction,
                      diameter_deg=diameter, radiance=radiance, alpha=alpha, unit_radiance=unit,
                      rms_error=None if rms is None else float(rms), method=str(doc["method"]),
-                     solar=doc.get("solar"))
+                     solar=doc.get("solar"),
+                     rotation=None if doc.get("rotation") is None else np.asarray(doc["rotation"], np.float64))

@@ -8,6 +8,7 @@ Directions are in the probe's frame (for the shared shoots, the world frame).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
@@ -27,6 +28,10 @@ from iblkit.sun.model import (SUN_DIAMETER_DEG, sun_diffuse_sphere, sun_radiance
 from iblkit.sun.paint import sun_probe_image
 from iblkit.sun.solve import (alpha_region_mean, alpha_weighted_least_squares, shading_direction,
                               sun_fit_pixels, verify_sun)
+
+#: Verification RMS (relative to the mean, per pixel) above which the result is flagged: the chapter
+#: reaches < 2 %; sensor noise of a well-exposed sphere adds about 1 %.
+VERIFY_RMS_WARN = 0.05
 
 #: Keys of sun.json, in order (the renderer, compositor and demo read them).
 SUN_JSON_KEYS = ("direction", "diameter_deg", "radiance", "alpha", "unit_radiance", "rms_error", "method")
@@ -77,6 +82,7 @@ class SunResult:
     fit_pixels: int = 0
     region_pixels: int = 0
     notes: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)    # signs that the result is wrong (the CLI prints them)
     truth_check: dict | None = None                 # set by recover_sun_from_shoot when truth is known
     rotation: np.ndarray | None = None              # probe → world, if applied
     # images (not in sun.json)
@@ -101,6 +107,11 @@ class SunResult:
         }
         if self.solar is not None:
             doc["solar"] = to_jsonable(self.solar)
+        if self.rotation is not None:
+            # directions already in a world frame (--rotate): readers that rotate the probe frame into
+            # the world must not rotate these again (probe-frame direction = rotationᵀ · direction)
+            doc["frame"] = "world"
+            doc["rotation"] = np.asarray(self.rotation, dtype=np.float64).tolist()
         return doc
 
     def report(self) -> dict:
@@ -123,6 +134,7 @@ class SunResult:
             "verification_bias": _list(self.verification_bias),
             "fit_pixels": self.fit_pixels, "region_pixels": self.region_pixels,
             "detection": to_jsonable(self.detection), "notes": list(self.notes),
+            "warnings": list(self.warnings),
             "truth_check": to_jsonable(self.truth_check),
         })
         return doc
@@ -159,6 +171,55 @@ def _unit(v, what="direction") -> np.ndarray:
         raise IblkitError(f"{what} must be three finite numbers, not all zero, got {d.tolist()}",
                           path=what, hint="e.g. --direction 0.748,0.199,0.633")
     return d / np.linalg.norm(d)
+
+
+def _choose_by_gray_sphere(det, never_recorded, probe, on_ball, gray, verify_mask, normals, diameter_deg,
+                           integration_size, *, max_candidates: int = 6, accept: float = 0.5):
+    """Among saturated regions that a disk of ``diameter_deg`` could all have made (a small glint can
+    have the sun's footprint exactly), pick the one whose sun best explains the gray sphere.
+
+    Each candidate's D_sun is fitted (α by weighted least squares) to D_complete − D_incomplete, with
+    D_incomplete from the probe with every never-recorded pixel filled; the candidate with the smallest
+    verification RMS wins. With one candidate the detection is returned unchanged.
+    """
+    cands = [r for r in det.regions if r.get("footprint_pixels") is not None
+             and r["relative_mismatch"] <= accept]
+    cands = sorted(cands, key=lambda r: (r["relative_mismatch"], -r["pixels"]))[:max_candidates]
+    if len(cands) < 2:
+        return det
+    p_all = harmonic_fill(probe, never_recorded, valid=on_ball)
+    d_inc = diffuse_sphere_from_probe(p_all, gray.shape[0], integration_size=integration_size, valid=on_ball)
+    d_complete = gray.astype(np.float64)
+    d_diff = d_complete - d_inc
+    weights = 1.0 / np.maximum(d_complete, 1e-30 + 1e-6 * float(np.nanmax(d_complete)))
+    scored = []
+    for r in cands:
+        dk = det if r["label"] == det.region_label else detect_sun(det.labels == r["label"], diameter_deg)
+        if not dk.found:
+            continue
+        ds = sun_diffuse_sphere(normals, dk.direction, diameter_deg)
+        fit = sun_fit_pixels(ds, d_complete, verify_mask)
+        if fit.sum() < 64:
+            r["gray_sphere_rms"] = None
+            continue
+        alpha, _ = alpha_weighted_least_squares(ds, d_diff, np.broadcast_to(weights, d_diff.shape), fit)
+        rms = verify_sun(d_inc, ds, np.maximum(alpha, 0.0), d_complete, verify_mask).rms
+        r["gray_sphere_rms"] = round(float(rms), 5)
+        scored.append((rms, r, dk))
+    if not scored:
+        return det
+    rms, best, dk = min(scored, key=lambda t: t[0])
+    if dk is det:
+        return det
+    for r in det.regions:
+        r["chosen"] = r is best
+    reason = (f"{len(cands)} saturated regions fit a {diameter_deg}° disk; region at (row, col) "
+              f"({best['pixel_rc'][0]:.2f}, {best['pixel_rc'][1]:.2f}) chosen: its sun explains the gray sphere "
+              f"best (RMS {100 * rms:.2f} %, the footprint's first choice "
+              f"{100 * next(t[0] for t in scored if t[2] is det):.2f} %)" if any(t[2] is det for t in scored)
+              else f"region at ({best['pixel_rc'][0]:.2f}, {best['pixel_rc'][1]:.2f}) chosen by the gray sphere")
+    labels = det.labels
+    return dataclasses.replace(dk, labels=labels, region_label=best["label"], regions=det.regions, reason=reason)
 
 
 def recover_sun(probe: np.ndarray, never_recorded: np.ndarray | None, gray: np.ndarray,
@@ -213,14 +274,33 @@ def recover_sun(probe: np.ndarray, never_recorded: np.ndarray | None, gray: np.n
     verify_mask = interior & np.all(np.isfinite(gray), axis=-1)
     if gray_rec is not None:
         verify_mask &= gray_rec
-    if verify_mask.sum() < 0.25 * interior.sum() or not np.any(gray[verify_mask] > 0):
+    if verify_mask.sum() < 0.25 * interior.sum():
         raise IblkitError("the gray sphere image has too few recorded pixels inside its silhouette "
                           f"({int(verify_mask.sum())} of {int(interior.sum())})", path="gray sphere",
                           hint="check that the gray-sphere image is exposed and framed like the probe")
+    lum_img = gray.mean(axis=-1)
+    lum = lum_img[verify_mask]
+    if not np.any(lum > 0):
+        raise IblkitError("the gray sphere image is black inside its silhouette", path="gray sphere",
+                          hint="check the file and its exposure")
+    # the rim of a sphere that fills the frame is lit on most sides (sky, ground bounce); a rim black
+    # nearly all round means the sphere is smaller than the inscribed circle (not framed as the probe)
+    uu = (np.arange(m) + 0.5) * 2.0 / m - 1.0
+    r2 = uu[None, :] ** 2 + uu[:, None] ** 2
+    rim = verify_mask & (r2 > 0.85 ** 2) & (r2 < 0.97 ** 2)
+    dark = float(np.mean(lum_img[rim] <= 1e-3 * np.median(lum[lum > 0]))) if rim.any() else 0.0
+    if dark > 0.75:
+        raise IblkitError(f"{100 * dark:.0f} % of the gray sphere's rim is black: the image is not "
+                          "framed like the probe", path="gray sphere",
+                          hint="crop the gray-sphere image to the sphere's bounding square (silhouette = "
+                               "inscribed circle)")
     unit = sun_unit_radiance(diameter_deg)
 
     # --- direction ------------------------------------------------------------------------------
     det = detect_sun(never_recorded, diameter_deg)
+    if direction is None and det.found:
+        det = _choose_by_gray_sphere(det, never_recorded, probe, on_ball, gray, verify_mask, normals,
+                                     diameter_deg, integration_size)
     detection = {"reason": det.reason, "regions": det.regions}
     s_solar, solar_info = (None, None)
     if solar is not None:
@@ -245,6 +325,16 @@ def recover_sun(probe: np.ndarray, never_recorded: np.ndarray | None, gray: np.n
         solar_info["angle_to_used_direction_deg"] = angle_between_deg(s, s_solar)
     if source == "detected" and s_solar is not None:
         solar_info["angle_to_detected_deg"] = angle_between_deg(det.direction, s_solar)
+    warn: list[str] = []
+    if solar_info is not None and solar_info.get("angle_to_used_direction_deg", 0.0) > 5.0:
+        warn.append(f"the solar position (time, place, north yaw) is {solar_info['angle_to_used_direction_deg']:.1f}° "
+                    f"from the {source} sun direction: check the time zone, the coordinates and --north-yaw")
+    if source in ("given", "solar") and det.found:
+        off = angle_between_deg(s, det.direction)
+        detection["angle_to_used_direction_deg"] = off
+        if off > max(1.0, 2.0 * float(diameter_deg)):
+            warn.append(f"the {source} sun direction is {off:.2f}° from the saturated region the probe shows "
+                        f"({det.reason}); the probe's frame or the direction may be wrong")
 
     d_complete = gray.astype(np.float64)
     if s is None:
@@ -335,11 +425,21 @@ def recover_sun(probe: np.ndarray, never_recorded: np.ndarray | None, gray: np.n
     mean_c = d_complete[fit].mean(axis=0)
     alpha = alpha_w if alpha_method == "wls" else alpha_r
     if np.any(alpha <= 0):
-        notes.append(f"alpha {np.round(alpha, 4).tolist()} is not positive in every channel: the gray sphere "
-                     "is not brighter than the incomplete probe explains; is this sun real?")
+        # a negative sun is no result: the gray sphere contradicts the probe (framing, calibration, frame)
+        raise IblkitError(f"the solved sun intensity alpha {np.format_float_scientific(alpha[0], 3)}, "
+                          f"{np.format_float_scientific(alpha[1], 3)}, {np.format_float_scientific(alpha[2], 3)} "
+                          f"is not positive in every channel: the gray sphere is not brighter where the "
+                          f"{source} sun lights it than the incomplete probe explains", path="gray sphere",
+                          exit_code=3,
+                          hint="check that the gray sphere is framed like the probe (same inscribed circle), the "
+                               "calibration (--reflectance, --mirror-reflectivity, --lens-ratio) and the direction")
     radiance = sun_radiance(alpha, unit)
 
     ver = verify_sun(d_inc, d_sun, alpha, d_complete, verify_mask)
+    if not ver.rms <= VERIFY_RMS_WARN:
+        warn.append(f"verification RMS {100 * ver.rms:.1f} % exceeds {100 * VERIFY_RMS_WARN:.0f} %: incomplete probe + "
+                    "recovered sun do not explain the gray sphere (wrong sun direction or frame, calibration, "
+                    "or framing of the two spheres?)")
     p_complete = p_nosun + sun_probe_image(s, diameter_deg, n, radiance=radiance)
 
     how_dir = {"given": "direction given",
@@ -357,7 +457,7 @@ def recover_sun(probe: np.ndarray, never_recorded: np.ndarray | None, gray: np.n
         alpha_region_mean=alpha_r, residual_region_mean=res_r / d_complete[region_px].mean(axis=0),
         direction_source=source, direction_centroid=s_centroid, direction_footprint=s_footprint,
         direction_shading=s_shading, detection=detection, solar=solar_info, fit_pixels=int(fit.sum()),
-        region_pixels=int(fill.sum()), notes=notes, probe_nosun=p_nosun,
+        region_pixels=int(fill.sum()), notes=notes, warnings=warn, probe_nosun=p_nosun,
         probe_complete=p_complete.astype(np.float32), d_incomplete=d_inc, d_sun=d_sun, d_complete=d_complete,
         rendered=ver.rendered, verify_mask=verify_mask)
 
