@@ -8,14 +8,17 @@ pinhole camera, a 1-px box filter, 8 bounces and every other setting of the READ
 "Integrator (Cycles settings)"), on the CPU with 2 threads. Both renderers then render the
 frame at a ladder of sample counts (alternating, so load on the shared machine hits both
 alike), each rung as two independent halves; each image is scored against
-``cycles_render.exr`` (Cycles, 4096 spp) with issue 4's metric
-(``iblkit.render.xcheck.compare_binned``, as in ``bench/render.py``):
+``cycles_render.exr`` (Cycles, 4096 spp) with issue 4's metric (the block RMSE of
+``iblkit.render.xcheck.compare_binned`` that ``bench/render.py`` reports, with its firefly rule
+made relative to each render's own noise level: :func:`block_rmse_without_fireflies`):
 
     relative RMSE = sqrt(mean over blocks b, channels c of ((m_bc − r_bc) / r_bc)²)
 
 on 4×4-pixel block means, over the blocks holding no pixel of ``sun_caustic_mask.png`` and
-no firefly: blocks whose block-mean σ exceeds 5 % of the value, in the reference (its σ map)
-or in the render scored (|A − B|/2 of its halves), are left out and counted. Fireflies are
+no firefly: blocks whose block-mean σ exceeds 5 % of the value in the reference (its σ map),
+or max(5 %, 10× the median) in the render scored (|A − B|/2 of its halves), are left out
+and counted (≤ 0.06 % of the blocks at every rung; a plain 5 % would drop half of them at
+4 spp and bias the low rungs low). Fireflies are
 sun caustics (diffuse → mirror/glass → the 0.53° disk) found by chance by BSDF sampling, in
 both renderers; one of them lifts a block 10–70× and the plain RMS with it, so the plain
 RMS ("incl. fireflies", printed alongside) is a lottery, not a convergence curve. At a
@@ -315,6 +318,7 @@ def worker_main(scene_path, width, height):
     def reply(d):
         sys.stdout.write(_TAG + json.dumps(d) + "\n")
         sys.stdout.flush()
+    import resource
     try:
         import bpy
     except Exception as e:       # noqa: BLE001 — any failure to load Blender means "no bpy"
@@ -337,7 +341,7 @@ def worker_main(scene_path, width, height):
             break
         try:
             wall, cpu = cycles_render(sc, req["spp"], req["seed"], req["out"])
-            reply({"wall": wall, "cpu": cpu})
+            reply({"wall": wall, "cpu": cpu, "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024})
         except Exception as e:   # noqa: BLE001 — reported to the parent, which stops
             reply({"error": f"{type(e).__name__}: {e}"})
     return 0
@@ -632,6 +636,7 @@ def main(argv=None):
             def cycles_half(spp, seed):
                 out = Path(tmp) / f"cycles_{spp}_{seed}.exr"
                 r = worker.render(spp, seed, out)
+                peak["Cycles"] = max(peak["Cycles"], r["maxrss_mb"])
                 return read_image(out).astype(np.float64), r["wall"], r["cpu"]
 
             def iblkit_half(spp, seed):
@@ -640,6 +645,7 @@ def main(argv=None):
                 return img.astype(np.float64), time.perf_counter() - t, time.process_time() - c
 
             res = {"Cycles": [], "iblkit": []}
+            peak = {"Cycles": 0.0}
             for spp in ladder:
                 for name, fn in (("Cycles", cycles_half), ("iblkit", iblkit_half)):
                     # two independent halves: their mean is the spp-sample image, |A − B|/2 its σ
@@ -692,7 +698,9 @@ def main(argv=None):
            ["target RMSE", "Cycles wall s", "iblkit wall s", "ratio iblkit/Cycles (wall)",
             "Cycles CPU s", "iblkit CPU s", "ratio (CPU)"], trows)
     print(f"reference noise floor (RMS relative σ of its block means, over the blocks kept): {floor:.4f}")
-    print(f"\ntotal bench time {time.perf_counter() - t_start:.0f} s")
+    import resource
+    print(f"\ntotal bench time {time.perf_counter() - t_start:.0f} s; peak memory: this process "
+          f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB, the Cycles worker {peak['Cycles']:.0f} MB")
     return 0
 
 

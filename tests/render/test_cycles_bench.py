@@ -1,7 +1,7 @@
 """Smoke tests of bench/render_cycles.py (the Cycles time-to-RMSE bench of issue 4).
 
 The pure helpers are tested everywhere; the Cycles rebuild only where ``bpy`` imports (it
-is skipped cleanly otherwise): a 48×27 render of render-xcheck must show the sky where
+is skipped cleanly otherwise): a 48×27, 64-spp render of render-xcheck must show the sky where
 ``cycles_render.exr`` has it — camera, environment mapping and world colour space together.
 """
 from __future__ import annotations
@@ -74,14 +74,15 @@ def test_cycles_rebuild_sky_matches_reference(rc, shared_data, tmp_path):
     try:
         assert "error" not in w.hello, w.hello
         assert w.hello["normals"]["sphere_mirror"] == "smooth" and w.hello["normals"]["ground"] == "flat"
-        w.render(4, 3, tmp_path / "c.exr")
+        w.render(64, 3, tmp_path / "c.exr")
     finally:
         w.close()
     assert w.p.poll() is not None                    # no Blender left running
     img = read_image(tmp_path / "c.exr").astype(np.float64)
     ref = rc.downsample(read_image(xc / "cycles_render.exr").astype(np.float64), 10)
     assert img.shape == ref.shape == (27, 48, 3)
-    # rows 0–3 (0–40 at full size): sky only, exact environment lookups in both
-    np.testing.assert_allclose(img[:4].mean((0, 1)), ref[:4].mean((0, 1)), rtol=5e-3)
-    # the whole frame at 4 spp × 100 px per pixel: within a few per cent
+    # rows 0–3 (0–40 at full size): sky only; 64 samples per 10×10-px area of a detailed sky
+    # leave ~0.5 % noise, a wrong mapping or camera is off by tens of per cent (data README)
+    np.testing.assert_allclose(img[:4].mean((0, 1)), ref[:4].mean((0, 1)), rtol=1e-2)
+    # the whole frame (ground, objects, sun): within a few per cent
     np.testing.assert_allclose(img.mean((0, 1)), ref.mean((0, 1)), rtol=0.03)

@@ -287,7 +287,11 @@ def build_mitsuba_scene(scene, aovs=()):
     cfg = _integ.IntegratorConfig(max_depth=spec["render"]["max_depth"], rr_depth=spec["render"]["rr_depth"],
                                   aovs=tuple(aovs),
                                   emitter_nee=spec["render"]["env_sampling"] == "importance")
-    cfg.suns = [_integ.DiskLight(tuple(s["direction"]), s["one_minus_cos"], tuple(s["radiance"]), s["illum"])
+    # suns given in the probe's frame (a sun.json, extracted lights) turn with the environment's rotation
+    R_env = _env.rotation_matrix(env["rotation"]) if env is not None else np.eye(3)
+    cfg.suns = [_integ.DiskLight(tuple((R_env @ np.asarray(s["direction"])).tolist()
+                                       if s.get("frame") == "probe" else s["direction"]),
+                                 s["one_minus_cos"], tuple(s["radiance"]), s["illum"])
                 for s in spec["suns"] if max(s["radiance"]) > 0]
 
     arrays = {}

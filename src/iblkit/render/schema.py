@@ -58,7 +58,7 @@ SCENE_KEYS = {"camera", "environment", "sun", "lights", "area_lights", "ground_p
 CAMERA_KEYS = {"position", "look_at", "up", "vfov_deg", "width", "height", "pixel_filter", "projection",
                "ortho_height", "intrinsics", "world_to_camera", "camera_to_world"}
 ENV_KEYS = {"file", "mapping", "convention", "strength", "rotation_deg", "constant", "resolution"}
-SUN_KEYS = {"direction", "diameter_deg", "radiance", "irradiance", "illum", "file"}
+SUN_KEYS = {"direction", "diameter_deg", "radiance", "irradiance", "illum", "file", "frame"}
 AREA_KEYS = {"name", "shape", "center", "normal", "size", "radius", "radiance", "strength", "illum",
              "up", "two_sided", "transform", "mesh", "vertices"}
 GROUND_KEYS = {"point", "normal", "size", "material", "name", "visible_to_camera", "casts_shadows"}
@@ -336,8 +336,11 @@ def _sun(s, base, src, where) -> dict:
         if "direction" in d and d["direction"] is None:
             raise IblkitError("this sun.json holds no sun (direction null: the sun was not found)", path=p,
                               hint=f"remove '{where}' from the scene, or re-run `iblkit sun`")
-        # a sun.json carries more (uncertainties, time …): take what the renderer needs
+        # a sun.json carries more (uncertainties, time …): take what the renderer needs. Its direction
+        # is in the probe's frame unless `iblkit sun --rotate` already took it to the world ("frame": "world")
+        frame = "world" if d.get("frame") == "world" else "probe"
         d = {k: d[k] for k in ("direction", "diameter_deg", "radiance", "irradiance", "illum") if k in d}
+        d["frame"] = frame
         return _sun(d, base, p, "sun")
     check_keys(s, SUN_KEYS, where, src)
     if "file" in s:
@@ -360,7 +363,8 @@ def _sun(s, base, src, where) -> dict:
     else:
         raise _err("missing (radiance or irradiance)", f"{where}.radiance", src)
     return {"direction": (d / np.linalg.norm(d)).tolist(), "one_minus_cos": omc, "radiance": L,
-            "illum": boolean(s.get("illum", False), f"{where}.illum", src)}
+            "illum": boolean(s.get("illum", False), f"{where}.illum", src),
+            "frame": choice(s.get("frame", "world"), ("world", "probe"), f"{where}.frame", src)}
 
 
 def _lights_file(spec, base, src):
@@ -404,8 +408,10 @@ def _lights_file(spec, base, src):
             rad = [x / omega for x in vec(L["irradiance"], 3, f"{w}.irradiance", p, positive=True)]
         else:
             raise _err("missing (radiance or irradiance)", f"{w}.radiance", p)
+        # extracted lights are directions of the probe they came from: they turn with the environment
         suns.append({"direction": (dvec / np.linalg.norm(dvec)).tolist(), "one_minus_cos": omega / (2 * math.pi),
-                     "radiance": rad, "illum": boolean(L.get("illum", False), f"{w}.illum", p)})
+                     "radiance": rad, "illum": boolean(L.get("illum", False), f"{w}.illum", p),
+                     "frame": "probe"})
     env = None
     if d.get("residual_map") is not None:
         env = {"file": resolve(d["residual_map"], lbase, "lights.residual_map", p), "mapping": "latlong",
