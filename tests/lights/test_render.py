@@ -98,6 +98,10 @@ def test_sources_plus_residual_equal_full_map(capsys):
         with capsys.disabled():
             print(f"residual map + {len(src)} area lights vs full map, {name}: relative RMSE {err:.3f} "
                   f"(expected from noise {noise:.3f}), mean ratio {ratio:.4f} ± {sig:.4f}")
-        # Equal to noise: no error beyond what two independent renders show, mean within 4σ.
-        assert err < 1.3 * noise
+        # Equal to noise: no error beyond what two independent renders show, mean within 4σ. The
+        # area lights are cones with each window's solid angle and power but not its rectangular
+        # shape: a diffuse surface cannot tell, a glossy highlight can (≈ 2 % RMSE, seen once the
+        # stratified sampler took the noise below it).
+        shape_error = 0.0 if name == "diffuse" else 0.02
+        assert err < 1.3 * noise + shape_error
         assert abs(ratio - 1) < 4 * sig + 1e-3

@@ -289,16 +289,26 @@ MAX_PASS_SPP = 1 << 14
 def pass_schedule(total: int, npix: int, pass_spp: int = 16) -> list[int]:
     """Samples per pixel of each pass of a *total*-spp render of *npix* pixels.
 
-    Full passes of P (a power of two: about 4M samples per pass, at least ``pass_spp``
-    rounded down to a power of two, at most :data:`MAX_PASS_SPP`), then the remainder as
-    descending powers of two. Passes are powers of two for determinism (see
-    :data:`MAX_PASS_SPP`); the schedule depends on (total, npix) only, so a time-budget run
-    that stopped after N samples repeats as the fixed run of N samples.
+    Full passes of P (a power of four: about 4M samples per pass, at least ``pass_spp``
+    rounded down to a power of four, at most :data:`MAX_PASS_SPP`), then the remainder in
+    base 4 (each digit d gives d passes of that power of four). Powers of two keep runs
+    deterministic (see :data:`MAX_PASS_SPP`); powers of *four* are perfect squares, which the
+    stratified ``multijitter`` sampler takes exactly (a √n × √n grid per pixel and per
+    dimension) instead of rounding up. The schedule depends on (total, npix) only, so a
+    time-budget run that stopped after N samples repeats as the fixed run of N samples.
     """
     target = max(int(pass_spp), (1 << 22) // max(int(npix), 1))
-    P = 1 << (min(target, MAX_PASS_SPP, int(total)).bit_length() - 1)
+    # up to twice the target, so that rounding to a power of four never halves the pass
+    P = 1
+    while P * 4 <= min(2 * target, MAX_PASS_SPP, int(total)):
+        P *= 4
     full, rest = divmod(int(total), P)
-    tail = [1 << b for b in range(rest.bit_length() - 1, -1, -1) if rest >> b & 1]
+    tail = []
+    q = P // 4
+    while q >= 1:
+        k, rest = divmod(rest, q)
+        tail += [q] * k
+        q //= 4
     return [P] * full + tail
 
 

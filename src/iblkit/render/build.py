@@ -256,7 +256,9 @@ def build_mitsuba_scene(scene, aovs=()):
         film["crop_offset_x"], film["crop_offset_y"] = int(c0), int(r0)
         film["crop_width"], film["crop_height"] = int(cw), int(ch)
     sensor["film"] = film
-    sensor["sampler"] = {"type": "independent"}
+    # stratified (multi-jittered) samples: the xcheck scene's 4×4-block error at 64 spp falls from
+    # 1.8 % (independent) to 1.0 %, and a pixel's tiny sun glint is hit a near-constant number of times
+    sensor["sampler"] = {"type": "multijitter"}
     d["sensor"] = sensor
 
     has_emitters = False
