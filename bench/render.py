@@ -141,7 +141,12 @@ def _mitsuba_path_directional(spp, seed=3):
     d["sensor"] = ms.sensors()[0]
     scene2 = mi.load_dict(d)
     path = mi.load_dict({"type": "path", "max_depth": raw["render"]["max_depth"]})
-    return np.array(mi.render(scene2, integrator=path, spp=spp, seed=seed))[..., :3]
+    # the same (multi-jittered) sampler and pass sizes as ours, so neither gets more samples
+    from iblkit.render.api import pass_schedule
+    passes = pass_schedule(spp, 480 * 270)
+    acc = sum(q * np.array(mi.render(scene2, integrator=path, spp=q, seed=seed * 7919 + k))[..., :3]
+              for k, q in enumerate(passes))
+    return acc / sum(passes)
 
 
 def bench_xcheck(spp=1024, disk_spp=1 << 20):
@@ -204,14 +209,8 @@ def bench_xcheck(spp=1024, disk_spp=1 << 20):
 
 
 def bench_cycles():
-    try:
-        import bpy  # noqa: F401
-    except ImportError:
-        print("\n## Time to a given RMSE vs Cycles\nskipped: bpy (Blender as a Python module) is not importable "
-              "here. Reference point from the data's README: Cycles took 194 + 221 s for 2 × 2048 spp of this "
-              "frame on 2 cores.")
-        return None
-    print("\n## Time to a given RMSE vs Cycles\nbpy found, but driving Cycles from here is not implemented.")
+    print("\n## Time to a given RMSE vs Cycles\nmeasured by bench/render_cycles.py (`make bench` runs it; it "
+          "drives Blender's Cycles through bpy when that is importable and skips with a note otherwise).")
     return None
 
 
