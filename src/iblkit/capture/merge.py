@@ -80,6 +80,25 @@ class HDRResult:
 # ---------------------------------------------------------------------------
 # weights
 
+def _fallback_weights(w, x, z, sat_c: float, longest: bool, shortest: bool, clip_x: float):
+    """Per-code weight and estimate tables of one channel, with the merge's fall-backs.
+
+    w is 0 at and above saturation; the longest frame gives its dark codes the tiny
+    weight _EPS_DARK and the shortest frame its saturated codes _EPS_SAT with the lower
+    bound *clip_x*, so every pixel gets a value (a never-recorded one: that bound). Real
+    weights are floored at _W_MIN so they always dominate the fall-backs. Returns (w, w·x).
+    """
+    w[z >= sat_c] = 0.0
+    if longest:
+        w[(w == 0) & (z < sat_c)] = _EPS_DARK
+    if shortest:
+        clip = z >= sat_c
+        w[clip] = _EPS_SAT
+        x[clip] = clip_x
+    w = np.where((w > 0) & (w < _W_MIN) & (w != _EPS_SAT) & (w != _EPS_DARK), _W_MIN, w)
+    return w, w * x
+
+
 def weight_linear_noise(y, exposure: float, exposure_max: float, saturation: float, *, gain: float = 1.0,
                         read_noise: float = 2.0, expected=None, taper: float = 0.05):
     """Inverse-variance weight of a linear sample y = z − black (DN) taken with relative exposure e.
@@ -389,17 +408,9 @@ def merge_linear(infos: list[FrameInfo], *, saturation=None, black=0.0, gain: fl
             s = sat[c] - blk[c]
             w = weight_linear_noise(y, fi.exposure, e_max, s, gain=gain, read_noise=read_noise)
             x = np.maximum(y, 0.0) / fi.exposure
-            w[z >= sat[c]] = 0.0
-            if longest:
-                dark = (w == 0) & (z < sat[c])
-                w[dark] = _EPS_DARK
-            if shortest:
-                clip = z >= sat[c]
-                w[clip] = _EPS_SAT
-                x[clip] = s / e_min
-            w = np.where((w > 0) & (w < _W_MIN) & (w != _EPS_SAT) & (w != _EPS_DARK), _W_MIN, w)
+            w, wx = _fallback_weights(w, x, z, sat[c], longest, shortest, s / e_min)
             w_l.append(w)
-            wx_l.append(w * x)
+            wx_l.append(wx)
         return np.array(w_l), np.array(wx_l)
 
     def arith(expected):
@@ -477,7 +488,6 @@ def merge_debevec1997(infos: list[FrameInfo], response: Response, *, saturation=
     blk = _per_channel(black, C, "black level")
     g_all = response.lut(int(infos[0].max_code) + 1, log=True)
     e_min = min(fi.exposure for fi in infos)
-    e_max = max(fi.exposure for fi in infos)
 
     def tables(fi, sat, longest, shortest):
         z = np.arange(g_all.shape[1], dtype=np.float64)
@@ -486,16 +496,9 @@ def merge_debevec1997(infos: list[FrameInfo], response: Response, *, saturation=
             g = g_all[c if response.channels == C else 0]
             w = weight_hat(z, blk[c], sat[c]) / (0.5 * (sat[c] - blk[c]))
             x = g - np.log(fi.exposure)
-            w[z >= sat[c]] = 0.0
-            if longest:
-                w[(w == 0) & (z < sat[c])] = _EPS_DARK
-            if shortest:
-                clip = z >= sat[c]
-                w[clip] = _EPS_SAT
-                x[clip] = np.interp(sat[c], z, g) - np.log(e_min)
-            w = np.where((w > 0) & (w < _W_MIN) & (w != _EPS_SAT) & (w != _EPS_DARK), _W_MIN, w)
+            w, wx = _fallback_weights(w, x, z, sat[c], longest, shortest, np.interp(sat[c], z, g) - np.log(e_min))
             w_l.append(w)
-            wx_l.append(w * x)
+            wx_l.append(wx)
         return np.array(w_l), np.array(wx_l)
 
     rad, never, sat, stats = _stream(infos, saturation, blk, tables, None, log_domain=True, offsets=offsets)
@@ -523,16 +526,9 @@ def merge_robertson2003(infos: list[FrameInfo], response: Response, *, saturatio
             I = I_all[c if response.channels == C else 0]
             w = weight_robertson(z, blk[c], sat[c]) * (fi.exposure / e_max) ** 2
             x = I / fi.exposure
-            w[z >= sat[c]] = 0.0
-            if longest:
-                w[(w == 0) & (z < sat[c])] = _EPS_DARK
-            if shortest:
-                clip = z >= sat[c]
-                w[clip] = _EPS_SAT
-                x[clip] = np.interp(sat[c], z, I) / e_min
-            w = np.where((w > 0) & (w < _W_MIN) & (w != _EPS_SAT) & (w != _EPS_DARK), _W_MIN, w)
+            w, wx = _fallback_weights(w, x, z, sat[c], longest, shortest, np.interp(sat[c], z, I) / e_min)
             w_l.append(w)
-            wx_l.append(w * x)
+            wx_l.append(wx)
         return np.array(w_l), np.array(wx_l)
 
     rad, never, sat, stats = _stream(infos, saturation, blk, tables, None, log_domain=False, offsets=offsets)
