@@ -30,18 +30,16 @@ import json
 import time
 from pathlib import Path
 
+import sys as _sys
+
+_sys.path.insert(0, str(Path(__file__).resolve().parent))   # bench/_table.py, also when imported
+from _table import print_table  # noqa: E402
+
 import numpy as np
 
 XCHECK = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "synthetic" / "render-xcheck"
 
 
-def _table(title, header, rows):
-    print(f"\n## {title}")
-    w = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(header)]
-    print(" | ".join(str(h).ljust(w[i]) for i, h in enumerate(header)))
-    print("-|-".join("-" * x for x in w))
-    for r in rows:
-        print(" | ".join(str(v).ljust(w[i]) for i, v in enumerate(r)))
 
 
 def _raw():
@@ -73,7 +71,7 @@ def bench_throughput(spp=64, repeats=3):
     rows = [[k, f"{best[k]:.2f}", f"{n / best[k] / 1e6:.2f}", f"{means[k]:.5f}"] for k in best]
     ratio = best["path"] / best["iblpath"]
     rows.append(["ratio iblpath/path", "", f"{ratio:.3f}", f"bar ≥ 0.8: {'met' if ratio >= 0.8 else 'NOT met'}"])
-    _table(f"Throughput, render-xcheck envmap only, max_depth {raw['render']['max_depth']}, {spp} spp, "
+    print_table(f"Throughput, render-xcheck envmap only, max_depth {raw['render']['max_depth']}, {spp} spp, "
            f"{mi.variant()}, best of {repeats}", ["integrator", "seconds", "Msamples/s", "mean radiance"], rows)
     return ratio
 
@@ -106,7 +104,7 @@ def bench_noise(spps=(16, 64, 256), ref_spp=2048, crop=(100, 100, 64, 160)):
         ratios[spp] = (e["painted_IS"] / e["explicit"], e["painted_bsdf"] / e["explicit"])
         rows.append([spp, f"{e['explicit']:.4f}", f"{e['painted_IS']:.4f}", f"{e['painted_bsdf']:.4f}",
                      f"{ratios[spp][0]:.2f}", f"{ratios[spp][1]:.1f}"])
-    _table(f"Noise: relative RMSE vs an explicit-sun reference ({ref_spp} spp, {t_ref:.0f} s), crop {crop}, "
+    print_table(f"Noise: relative RMSE vs an explicit-sun reference ({ref_spp} spp, {t_ref:.0f} s), crop {crop}, "
            "diffuse objects of render-xcheck",
            ["spp", "nosun+explicit sun", "painted, env IS", "painted, BSDF only", "IS/explicit",
             "BSDF/explicit"], rows)
@@ -172,7 +170,7 @@ def bench_xcheck(spp=1024, disk_spp=1 << 20):
                      f"{m['cycles_noisy_blocks_fraction'] * 100:.2f} % + {m['ours_noisy_blocks_fraction'] * 100:.2f} %",
                      f"{m['noisy_blocks_sum_ratio']:.2f}", f"{m['median_rel'] * 100:.3f} %",
                      f"{m['p99_rel'] * 100:.2f} %", f"{m['caustic_mask_sum_ratio']:.3f}"])
-    _table("render-xcheck vs Cycles 4096 spp (outside sun_caustic_mask); bars: block ≤ 0.02, median ≤ 1 %",
+    print_table("render-xcheck vs Cycles 4096 spp (outside sun_caustic_mask); bars: block ≤ 0.02, median ≤ 1 %",
            ["renderer", "spp", "s", "block rel RMSE (4×4)", "…incl. firefly blocks",
             "firefly blocks (Cycles + own σ > 5 %)", "their sum ratio", "median |ΔY|/Y", "p99",
             "caustic-mask sum ratio"], rows)
@@ -184,7 +182,7 @@ def bench_xcheck(spp=1024, disk_spp=1 << 20):
     for k, ((a, b), (c, d)) in patches.items():
         r = ours[a:b, c:d].mean((0, 1)) / ref[a:b, c:d].mean((0, 1))
         prow.append([k] + [f"{x:.4f}" for x in r])
-    _table("Patch mean ratio ours / Cycles", ["patch", "R", "G", "B"], prow)
+    print_table("Patch mean ratio ours / Cycles", ["patch", "R", "G", "B"], prow)
     drows = []
     raw = _raw()
     sun = raw["sun"]
@@ -200,7 +198,7 @@ def bench_xcheck(spp=1024, disk_spp=1 << 20):
         sc_rel = float(luminance(sigma[r, c]) / yc)
         drows.append([name, f"({r}, {c})", f"{v:.1f} ± {err:.1f}", f"{ana:.1f}", f"{yc:.1f} ± {sc_rel * yc:.1f}",
                       f"{v / ana:.3f}", f"{v / yc:.3f}", f"{luminance(base[r, c]):.2f}"])
-    _table(f"Sun disk seen in the spheres: luminance of the pixel holding it; ours = mean of 4 renders "
+    print_table(f"Sun disk seen in the spheres: luminance of the pixel holding it; ours = mean of 4 renders "
            f"of {disk_spp}–{2 * disk_spp} spp; analytic = numpy ray trace of an exact sphere "
            "(iblkit.render.xcheck.sphere_sun_pixel, 2M rays); Cycles ± its sigma map",
            ["sphere", "pixel", "ours", "analytic", "Cycles", "ours/analytic", "ours/Cycles",

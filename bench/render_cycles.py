@@ -58,6 +58,11 @@ import tempfile
 import time
 from pathlib import Path
 
+import sys as _sys
+
+_sys.path.insert(0, str(Path(__file__).resolve().parent))   # bench/_table.py, also when imported
+from _table import print_table  # noqa: E402
+
 XCHECK = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "synthetic" / "render-xcheck"
 THREADS = 2
 _TAG = "@@CYCLES "      # prefix of the worker's replies on stdout (Blender prints there too)
@@ -482,13 +487,6 @@ def time_to_rmse(times, errs, target):
     return None, None
 
 
-def _table(title, header, rows):
-    print(f"\n## {title}")
-    w = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(header)]
-    print(" | ".join(str(h).ljust(w[i]) for i, h in enumerate(header)))
-    print("-|-".join("-" * x for x in w))
-    for r in rows:
-        print(" | ".join(str(v).ljust(w[i]) for i, v in enumerate(r)))
 
 
 def _reference(scale):
@@ -550,7 +548,7 @@ def verify(worker, spp, scale, tmp, seed=7):
         rows.append([k] + [f"{x:.4f}" for x in rr])
     m = img.reshape(-1, 3).mean(0) / ref_s.reshape(-1, 3).mean(0)
     rows.append(["whole frame"] + [f"{x:.4f}" for x in m])
-    _table("Patch mean ratio, Cycles rebuild / cycles_render.exr", ["patch", "R", "G", "B"], rows)
+    print_table("Patch mean ratio, Cycles rebuild / cycles_render.exr", ["patch", "R", "G", "B"], rows)
     # per-pixel z-scores against the combined σ (σ_ours ≈ σ_ref·√(4096/spp))
     z = (img - ref_s) / np.maximum(sig_s * math.sqrt(1 + 4096 / spp), 1e-9)
     if not exact:
@@ -668,7 +666,7 @@ def main(argv=None):
                      f"{o['block_rel_rmse_all']:.3f}", f"{o['own_dropped'] * 100:.2f} %",
                      f"{o['wall'] / c['wall']:.2f}", f"{o['block_rel_rmse'] / c['block_rel_rmse']:.2f}"])
     c0 = res["Cycles"][0]
-    _table(f"Equal samples vs cycles_render.exr ({W}×{H}; 4×4-block rel RMSE outside sun_caustic_mask, "
+    print_table(f"Equal samples vs cycles_render.exr ({W}×{H}; 4×4-block rel RMSE outside sun_caustic_mask, "
            f"firefly blocks left out: the reference's ({c0['ref_dropped'] * 100:.2f} %, block σ > 5 %) and each "
            f"render's own (block σ from its two halves > max(5 %, 10× its median)); 'incl. fireflies' keeps them)",
            ["spp", "Cycles s", "CPU s", "Cycles RMSE", "incl. fireflies", "own firefly blocks",
@@ -693,7 +691,7 @@ def main(argv=None):
 
         trows.append([f"{tg:.3f}", fmt(got["Cycles", "wall"]), fmt(got["iblkit", "wall"]), ratio("wall"),
                       fmt(got["Cycles", "cpu"]), fmt(got["iblkit", "cpu"]), ratio("cpu")])
-    _table("Time to a given block rel RMSE (log-log interpolated between the rungs that bracket it for good; "
+    print_table("Time to a given block rel RMSE (log-log interpolated between the rungs that bracket it for good; "
            "'~' extrapolated as t^−½; '<' below the target at the first rung already)",
            ["target RMSE", "Cycles wall s", "iblkit wall s", "ratio iblkit/Cycles (wall)",
             "Cycles CPU s", "iblkit CPU s", "ratio (CPU)"], trows)
