@@ -230,14 +230,14 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
         for n in schedule:
             if budget is not None and rate is not None:
                 # the next pass at the last pass's rate; if it does not fit, a last, smaller
-                # power-of-two pass uses what is left, so the budget run that took N samples is
+                # power-of-four pass uses what is left, so the budget run that took N samples is
                 # the fixed run of N samples (pass_schedule(N): same passes, seeds and image)
                 left = budget - (time.perf_counter() - t0)
                 if n / rate > left:
                     fit = int(0.9 * left * rate)
                     if fit < 1:
                         break
-                    n, last = 1 << (min(fit, n).bit_length() - 1), True
+                    n, last = 1 << (2 * ((min(fit, n).bit_length() - 1) // 2)), True
             tp = time.perf_counter()
             img = mi.render(mscene, integrator=integ, spp=n, seed=_pass_seed(r["seed"], k))
             arr = np.array(img, dtype=np.float64)
