@@ -37,6 +37,9 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same result)")
     p.add_argument("--downsample", type=int, default=1, help="composite at 1/N of the plate's resolution "
                                                               "(quick previews)")
+    p.add_argument("--keep-fireflies", action="store_true",
+                   help="keep unconverged caustic fireflies on the local scene (the plain unbiased estimate); "
+                        "by default a pixel whose two sample halves disagree by > 3× takes the dimmer half")
     p.add_argument("--max-albedo-violation", type=float, default=0.2, metavar="F",
                    help="refuse (exit 3) when more than this fraction of the local scene has albedo > 1 "
                         "(default 0.2)")
@@ -65,12 +68,14 @@ def _run(args) -> int:
                               albedo_iterations=args.albedo_iterations or 0, points=args.points,
                               albedo_spp=args.albedo_spp, seed=args.seed, max_depth=args.max_depth,
                               downsample=args.downsample, vanishing=args.vanishing,
-                              max_albedo_violation=args.max_albedo_violation)
+                              max_albedo_violation=args.max_albedo_violation,
+                              suppress_fireflies=not args.keep_fireflies)
     else:
         res = composite_scene_file(args.scene, args.out, spp=args.spp, mode=args.mode,
                                    albedo_iterations=args.albedo_iterations, points=args.points,
                                    downsample=args.downsample, vanishing=args.vanishing,
-                              max_albedo_violation=args.max_albedo_violation)
+                                   max_albedo_violation=args.max_albedo_violation,
+                                   suppress_fireflies=not args.keep_fireflies)
     s = res.summary()
     a = res.albedo_range
     line = (f"composite ({res.mode}, {res.spp} spp) → {res.outputs.get('composite')}\n"

@@ -327,6 +327,28 @@ class HalfRenders:
     seconds: float
 
 
+def firefly_free(h: HalfRenders, where: np.ndarray, ratio: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
+    """The render's estimate with unconverged fireflies taken out, and the mask of pixels changed.
+
+    A firefly is a rare, very bright path (sun light reaching a diffuse surface through a mirror
+    or glass object): at a few hundred samples it lands in one half of the samples and not the
+    other. Where (``where``) the brighter half's luminance exceeds *ratio* × the other's (plus a
+    floor of 1e-3 of the image's median, so that dark pixels are not judged on noise), the
+    pixel takes the dimmer half: the estimate without the rare event. Converged pixels
+    (halves alike) are untouched, and two renders with identical halves make identical choices,
+    so differential compositing still reproduces the plate exactly where objects have no effect.
+    Pixels of the objects themselves should be left out of *where*: a sub-pixel sun glint in a
+    mirror is such an event too, and real.
+    """
+    lum = lambda x: x[..., 0] * 0.2126 + x[..., 1] * 0.7152 + x[..., 2] * 0.0722  # noqa: E731
+    ya, yb = lum(h.half_a), lum(h.half_b)
+    floor = 1e-3 * float(np.median(lum(h.image)))
+    hi, lo = np.maximum(ya, yb), np.minimum(ya, yb)
+    fire = where & (hi > ratio * lo + floor)
+    dimmer = np.where((ya <= yb)[..., None], h.half_a, h.half_b)
+    return np.where(fire[..., None], dimmer, h.image).astype(np.float32), fire
+
+
 MAX_SEED = 32767  # the renderer seeds pass k with seed·65536 + k in 32 bits, and we use 2s + 1
 
 
@@ -412,7 +434,7 @@ def recover_albedo(plate: np.ndarray, camera: Camera, meshes: list[SurfaceMesh],
 def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None, *, spp: int = 256,
                     mode: str = "differential", albedo_iterations: int = 0, albedo_spp: int | None = None,
                     albedo_seed: int | None = None, max_albedo_violation: float = 0.2,
-                    figure: bool = True) -> CompositeResult:
+                    figure: bool = True, suppress_fireflies: bool = True) -> CompositeResult:
     """Composite the objects of *cs* into its plate; write the outputs to *out_dir* when given.
 
     spp : samples per pixel of the final renders (and of the albedo render
@@ -422,6 +444,8 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         so that all renders share their random numbers (see the module docstring).
     max_albedo_violation : largest fraction of local-scene pixels allowed to
         have albedo > 1 before the composite is refused (exit 3).
+    suppress_fireflies : take unconverged caustic fireflies out of the local scene
+        (:func:`firefly_free`); False keeps the plain unbiased estimate.
     """
     if mode not in MODES:
         raise IblkitError(f"unknown compositing mode {mode!r}", hint="use 'differential' or 'full'")
@@ -476,6 +500,14 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         else np.zeros(plate.shape[:2], np.float32)
     local_cov = np.clip(without.aovs["mask"][..., :nloc].sum(-1), 0.0, 1.0).astype(np.float32)
     R1, R0 = with_.image, without.image
+    if suppress_fireflies:
+        # only on the local scene: the objects' own pixels keep everything (a sun glint is real)
+        ground = object_mask <= 0
+        R1, fire1 = firefly_free(with_, ground)
+        R0, fire0 = firefly_free(without, ground)
+        n_fire = int((fire1 | fire0).sum())
+    else:
+        n_fire = 0
 
     def comp_of(rw, r0):
         if mode == "differential":
@@ -497,6 +529,7 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         stats["plate_reproduction_median_rel"] = float(np.median(rel))
         stats["plate_reproduction_p99_rel"] = float(np.quantile(rel, 0.99))
     stats["firefly_pixels"] = int((np.abs(relnoise).max(-1) > 0.5).sum())
+    stats["fireflies_suppressed"] = n_fire
     if sun_in_env is not None:
         stats["sun_flux_in_environment"] = sun_in_env   # ≈ 0 for a probe without the sun
     if cs.truth:
@@ -647,7 +680,8 @@ def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None
                     mode: str = "differential", albedo_iterations: int = 0, points=None,
                     albedo_spp: int | None = None, figure: bool = True, seed: int = 0,
                     max_depth: int | None = None, downsample: int = 1, vanishing=None,
-                    albedo_seed: int | None = None, max_albedo_violation: float = 0.2) -> CompositeResult:
+                    albedo_seed: int | None = None, max_albedo_violation: float = 0.2,
+                    suppress_fireflies: bool = True) -> CompositeResult:
     """Everything from a shoot folder (layout in ``shared/data/README.md``).
 
     Assembles the probe (:func:`iblkit.capture.assemble_shoot`), recovers the
@@ -679,7 +713,7 @@ def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None
     cs = downsample_scene(cs, downsample)
     return composite_scene(cs, out_dir, spp=spp, mode=mode, albedo_iterations=albedo_iterations,
                            albedo_spp=albedo_spp, figure=figure, albedo_seed=albedo_seed,
-                           max_albedo_violation=max_albedo_violation)
+                           max_albedo_violation=max_albedo_violation, suppress_fireflies=suppress_fireflies)
 
 
 def truth_files(folder) -> dict:
@@ -955,7 +989,8 @@ def load_composite_scene(path, points=None) -> CompositeScene:
 
 def composite_scene_file(path, out_dir=None, *, spp: int | None = None, mode: str | None = None,
                          albedo_iterations: int | None = None, points=None, figure: bool = True,
-                         downsample: int = 1, vanishing=None, max_albedo_violation: float = 0.2) -> CompositeResult:
+                         downsample: int = 1, vanishing=None, max_albedo_violation: float = 0.2,
+                         suppress_fireflies: bool = True) -> CompositeResult:
     """``iblkit composite scene.toml``: a scene file that names the plate, probe, sun and local scene.
 
     Arguments given here override the file's ``[composite]`` table.
@@ -975,4 +1010,5 @@ def composite_scene_file(path, out_dir=None, *, spp: int | None = None, mode: st
     return composite_scene(cs, out_dir, spp=int(spp or c.get("spp", 256)), mode=mode or c.get("mode", "differential"),
                            albedo_iterations=int(albedo_iterations if albedo_iterations is not None
                                                  else c.get("albedo_iterations", 0)),
-                           albedo_spp=c.get("albedo_spp"), figure=figure, max_albedo_violation=max_albedo_violation)
+                           albedo_spp=c.get("albedo_spp"), figure=figure, max_albedo_violation=max_albedo_violation,
+                           suppress_fireflies=suppress_fireflies)
