@@ -24,7 +24,6 @@ A ``shoot.json``'s ``calibration`` block is a valid calibration too.
 """
 from __future__ import annotations
 
-import json
 import os
 
 import numpy as np
@@ -89,14 +88,8 @@ def calibration_from_dict(doc: dict, path=None) -> dict:
 
 def load_calibration(path: str | os.PathLike) -> dict:
     """Read a calibration JSON file (or a shoot.json) → {key: (3,) array}."""
-    try:
-        with open(path) as f:
-            doc = json.load(f)
-    except FileNotFoundError:
-        raise IblkitError("calibration file not found", path=path) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise IblkitError(f"not a readable calibration file: {e}", path=path) from None
-    return calibration_from_dict(doc, path)
+    from iblkit.io import read_json
+    return calibration_from_dict(read_json(path, "calibration file"), path)
 
 
 def save_calibration(path: str | os.PathLike, calibration: dict, merge: bool = True) -> dict:

@@ -10,7 +10,6 @@ the merge (:mod:`iblkit.capture.merge`) then runs at full resolution.
 """
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, field
 
@@ -310,14 +309,8 @@ def save_response(path: str | os.PathLike, response: Response) -> None:
 
 def load_response(path: str | os.PathLike) -> Response:
     """Read a response file written by :func:`save_response`; checks shape, finiteness and order."""
-    try:
-        with open(path) as f:
-            doc = json.load(f)
-    except FileNotFoundError:
-        raise IblkitError("response file not found", path=path) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise IblkitError(f"not a readable response file: {e}", path=path,
-                          hint="write one with iblkit assemble --save-response") from None
+    from iblkit.io import read_json
+    doc = read_json(path, "response file", hint="write one with iblkit assemble --save-response")
     if not isinstance(doc, dict) or doc.get("format") != RESPONSE_FORMAT:
         raise IblkitError(f"not an iblkit response file (format must be '{RESPONSE_FORMAT}')", path=path)
     try:

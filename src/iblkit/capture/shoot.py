@@ -8,7 +8,6 @@ for synthetic shoots, ``truth.json``.
 """
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,13 +58,8 @@ class Shoot:
 
 
 def _load_json(path: Path) -> dict:
-    try:
-        with open(path) as f:
-            return json.load(f)
-    except FileNotFoundError:
-        raise IblkitError("file not found", path=path) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise IblkitError(f"not valid JSON: {e}", path=path) from None
+    from iblkit.io import read_json
+    return read_json(path, f"{path.name} file")
 
 
 def _stack(folder: Path, exposures: dict, prefix: str):

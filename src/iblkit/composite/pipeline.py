@@ -761,12 +761,8 @@ def camera_from_vanishing_file(path, width: int, height: int) -> Camera:
     """
     from iblkit.composite.camera import camera_from_vanishing_points
     p = Path(path)
-    if not p.is_file():
-        raise IblkitError("vanishing-line file not found", path=p)
-    try:
-        v = json.loads(p.read_text())
-    except ValueError as e:
-        raise IblkitError(f"cannot parse: {e}", path=p) from None
+    from iblkit.io import read_json
+    v = read_json(p, "vanishing-line file")
     keys = {"lines_a", "lines_b", "axis_a", "axis_b", "origin_px", "length_point_px", "length_m", "length_axis"}
     for k in v:
         if k not in keys:
@@ -923,12 +919,8 @@ def _lighting_from_dict(d, base: Path, source) -> Lighting:
     sun = d.get("sun")
     if isinstance(sun, str):
         p = (base / sun)
-        if not p.is_file():
-            raise IblkitError("sun file not found", path=p)
-        try:
-            sun = json.loads(p.read_text())
-        except ValueError as e:
-            raise IblkitError(f"cannot parse: {e}", path=p) from None
+        from iblkit.io import read_json
+        sun = read_json(p, "sun file")
     sun_src = str(base / d["sun"]) if isinstance(d.get("sun"), str) else source
     if sun is not None and not isinstance(sun, dict):
         raise IblkitError("the sun must be a table (direction, diameter_deg, radiance) or a sun.json path",

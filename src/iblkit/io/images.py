@@ -76,6 +76,15 @@ class Image:
         return None
 
 
+def _open_input(oiio, path):
+    """An OpenImageIO ImageInput for *path*, or an IblkitError saying why it cannot be opened."""
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise IblkitError(f"cannot read image: {_short(oiio.geterror()) or 'unknown format'}", path=path,
+                          hint="the file may be truncated or not an image; re-export it")
+    return inp
+
+
 def _oiio():
     import OpenImageIO as oiio
     return oiio
@@ -139,10 +148,7 @@ def read_header(path: str | os.PathLike) -> ImageInfo:
         h, w, c = img.pixels.shape
         return ImageInfo(str(path), w, h, c, 32, True, img.metadata)
     oiio = _oiio()
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        raise IblkitError(f"cannot read image: {_short(oiio.geterror()) or 'unknown format'}", path=path,
-                          hint="the file may be truncated or not an image; re-export it")
+    inp = _open_input(oiio, path)
     try:
         spec = inp.spec()
         is_float, bits = _sample_type(oiio, spec)
@@ -197,10 +203,7 @@ def load_image(path: str | os.PathLike, *, normalize: bool = False, subimage: in
         return Image(pixels=pixels, path=str(path), bits=16, is_float=False,
                      channel_names=("R", "G", "B"), metadata=meta)
     oiio = _oiio()
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        raise IblkitError(f"cannot read image: {_short(oiio.geterror()) or 'unknown format'}", path=path,
-                          hint="the file may be truncated or not an image; re-export it")
+    inp = _open_input(oiio, path)
     try:
         if subimage:
             inp.seek_subimage(subimage, 0)

@@ -29,6 +29,20 @@ def to_jsonable(o):
     return str(o)
 
 
+def read_json(path: str | os.PathLike, what: str = "JSON file", hint: str | None = None):
+    """Parse the JSON file *path*; a missing or malformed file raises IblkitError naming *what* it is."""
+    from iblkit.errors import IblkitError
+    try:
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)
+    except FileNotFoundError:
+        raise IblkitError(f"{what} not found", path=path, hint=hint) from None
+    except IsADirectoryError:
+        raise IblkitError(f"{what} expected, found a folder", path=path, hint=hint) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise IblkitError(f"not a readable {what}: {e}", path=path, hint=hint) from None
+
+
 def dumps(obj, indent: int | None = None) -> str:
     """``json.dumps`` that understands numpy values."""
     return json.dumps(to_jsonable(obj), indent=indent)

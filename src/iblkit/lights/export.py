@@ -21,7 +21,6 @@ lights.json (``"format": "iblkit-lights/1"``)::
 """
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -71,12 +70,8 @@ def read_lights_json(path) -> dict:
     (directions (N, 3), solid_angles (N,), radiance (N, 3), irradiance (N, 3), illum (N,)) and
     ``residual_map`` resolved against the file's folder."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise IblkitError("lights file not found", path=path) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise IblkitError(f"cannot read lights JSON: {e}", path=path) from None
+    from iblkit.io import read_json
+    doc = read_json(path, "lights file")
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise IblkitError(f'not an iblkit lights file (expected "format": "{FORMAT}")', path=path)
     try:

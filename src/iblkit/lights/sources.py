@@ -23,7 +23,6 @@ radiance P_k / Ω_k (the region's mean radiance above the fill).
 """
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -188,12 +187,8 @@ def read_regions_json(path, shape) -> np.ndarray:
     Coordinates as in :func:`polygon_regions` (pixel centres at integers).
     """
     path = Path(path)
-    if not path.is_file():
-        raise IblkitError("regions file not found", path=path)
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise IblkitError(f"cannot read regions JSON: {e}", path=path) from None
+    from iblkit.io import read_json
+    doc = read_json(path, "regions file")
     regions = doc.get("regions") if isinstance(doc, dict) else doc
     if not isinstance(regions, list):
         raise IblkitError('expected a list of regions under "regions"', path=path)

@@ -9,7 +9,6 @@ pixel), ``method``; plus ``solar`` when a solar position was computed.
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import replace
@@ -130,12 +129,8 @@ def load_sun_json(path: str | os.PathLike) -> SunResult:
     p = Path(path)
     if p.is_dir():
         p = p / "sun.json"
-    try:
-        doc = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise IblkitError("sun.json not found", path=p, hint="run `iblkit sun ... --out DIR` first") from None
-    except (OSError, json.JSONDecodeError) as e:
-        raise IblkitError(f"cannot read sun.json: {e}", path=p, hint="re-run `iblkit sun`") from None
+    from iblkit.io import read_json
+    doc = read_json(p, "sun.json", hint="run `iblkit sun ... --out DIR` (again)")
     missing = [k for k in SUN_JSON_KEYS if k not in doc]
     if missing:
         raise IblkitError(f"sun.json lacks {', '.join(missing)}", path=p, hint="re-run `iblkit sun`")
