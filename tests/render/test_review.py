@@ -296,7 +296,7 @@ def test_environment_mappings_follow_their_definitions(mapping):
     # linear function is exact), for a yaw and a matrix rotation too
     from iblkit._mitsuba import mitsuba
     from iblkit.render.build import build_mitsuba_scene
-    from iblkit.render.envmap import rotation_matrix
+    from iblkit.probe import as_rotation as rotation_matrix
     mi = mitsuba()
     import drjit as dr
     h, w = (64, 64) if mapping in ("pbrt", "mirrorball") else (32, 64)
@@ -503,13 +503,19 @@ def test_cli_never_overwrites_an_input(tmp_path):
     assert (tmp_path / "env.exr").read_bytes() == before
 
 
-def test_sun_json_without_a_sun_is_a_clear_error(tmp_path):
+def test_sun_json_without_a_sun_means_no_sun_light(tmp_path):
+    # `iblkit sun` on an overcast probe writes direction null: the probe is then the whole light, in
+    # `iblkit render` as in `iblkit composite` (one reader); a sun.json with a sun still gives one
     (tmp_path / "sun.json").write_text(json.dumps({"direction": None, "diameter_deg": 0.53, "radiance": [0, 0, 0],
                                                    "alpha": [0, 0, 0], "unit_radiance": 1.0, "method": "none"}))
-    with pytest.raises(IblkitError) as e:
-        load_scene({"camera": {"position": [0, 0, 1], "look_at": [0, 0, 0], "width": 2, "height": 2},
-                    "sun": "sun.json", "_base_dir": str(tmp_path)})
-    assert "no sun" in str(e.value) and "sun.json" in str(e.value)
+    cam = {"position": [0, 0, 1], "look_at": [0, 0, 0], "width": 2, "height": 2}
+    sc = load_scene({"camera": cam, "sun": "sun.json", "_base_dir": str(tmp_path)})
+    assert sc.spec["suns"] == []
+    (tmp_path / "sun2.json").write_text(json.dumps({"direction": [0, 2, 0], "diameter_deg": 0.53,
+                                                    "radiance": [1, 2, 3]}))
+    sc = load_scene({"camera": cam, "sun": "sun2.json", "_base_dir": str(tmp_path)})
+    assert len(sc.spec["suns"]) == 1 and sc.spec["suns"][0]["frame"] == "probe"
+    assert sc.spec["suns"][0]["direction"] == [0.0, 1.0, 0.0]
 
 
 def test_opencv_pose_camera_to_world_and_world_to_camera_agree():

@@ -19,6 +19,15 @@ def _triple(text: str, name: str):
     return vals
 
 
+def _rotation_flag(text: str):
+    """``--rotate``: a yaw, yaw,pitch,roll or 9 matrix entries (:func:`iblkit.probe.as_rotation`)."""
+    from iblkit.probe import as_rotation
+    try:
+        return as_rotation(text)
+    except IblkitError as e:
+        raise IblkitError(e.message, path="--rotate", hint=e.hint) from None
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "sun", help="recover the saturated sun from a diffuse gray sphere (§6.2.1)",
@@ -73,10 +82,10 @@ def _solar(args):
 def run(args) -> int:
     import numpy as np
 
-    from iblkit.sun import (calibrate_sun_inputs, recover_sun, recover_sun_from_shoot, rotation_matrix,
+    from iblkit.sun import (calibrate_sun_inputs, recover_sun, recover_sun_from_shoot,
                             write_sun_outputs)
 
-    rotation = rotation_matrix(args.rotate) if args.rotate else None
+    rotation = _rotation_flag(args.rotate) if args.rotate else None
     kw = dict(direction=_triple(args.direction, "--direction") if args.direction else None,
               solar=_solar(args), alpha_method=args.alpha_method, require_sun=args.require_sun,
               integration_size=args.integration_size or None)

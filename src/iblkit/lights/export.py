@@ -65,30 +65,63 @@ def write_lights_json(path, lights: Lights, *, source_image=None, residual_map=N
     return write_json(path, doc, indent=1)
 
 
+LIGHTS_KEYS = {"format", "lights", "residual_map", "convention", "method", "source_image", "frame"}
+LIGHT_KEYS = {"type", "direction", "solid_angle", "radiance", "irradiance", "illum", "name", "label", "pixels"}
+
+
 def read_lights_json(path) -> dict:
-    """Read and check a lights.json; returns the document with numpy arrays added under ``"arrays"``
-    (directions (N, 3), solid_angles (N,), radiance (N, 3), irradiance (N, 3), illum (N,)) and
-    ``residual_map`` resolved against the file's folder."""
-    path = Path(path)
+    """The one reader of a lights.json (a path, or the document as a dict for the API).
+
+    Checks every key strictly and returns the document with numpy arrays under
+    ``"arrays"`` (directions (N, 3) unit, solid_angles (N,) sr, radiance (N, 3),
+    irradiance (N, 3) = radiance · Ω, illum (N,)), ``residual_map`` resolved
+    against the file's folder and ``frame`` (``"probe"`` unless the file says
+    ``"world"``: extracted lights are directions of the probe they came from).
+    """
     from iblkit.io import read_json
-    doc = read_json(path, "lights file")
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+    from iblkit.validate import boolean, check_keys, choice, err, num, unit_vec, vec
+    if isinstance(path, dict):
+        doc, path, base = path, None, None
+    else:
+        path = Path(path)
+        doc, base = read_json(path, "lights file"), path.parent
+    if not isinstance(doc, dict) or doc.get("format", FORMAT) != FORMAT:
         raise IblkitError(f'not an iblkit lights file (expected "format": "{FORMAT}")', path=path)
-    try:
-        ls = doc["lights"]
-        arrays = {
-            "directions": np.array([x["direction"] for x in ls], dtype=np.float64).reshape(-1, 3),
-            "solid_angles": np.array([x["solid_angle"] for x in ls], dtype=np.float64),
-            "radiance": np.array([x["radiance"] for x in ls], dtype=np.float64).reshape(-1, 3),
-            "irradiance": np.array([x["irradiance"] for x in ls], dtype=np.float64).reshape(-1, 3),
-            "illum": np.array([bool(x.get("illum", False)) for x in ls]),
-        }
-    except (KeyError, TypeError, ValueError) as e:
-        raise IblkitError(f"malformed light entry: {e}", path=path) from None
+    check_keys(doc, LIGHTS_KEYS, "", path)
+    ls = doc.get("lights", [])
+    if not isinstance(ls, list):
+        raise err("must be a list of lights", "lights", path)
+    dirs, omegas, rads, illum = [], [], [], []
+    for i, L in enumerate(ls):
+        w = f"lights[{i}]"
+        check_keys(L, LIGHT_KEYS, w, path)
+        choice(L.get("type", "disk"), ("disk",), f"{w}.type", path)
+        if "solid_angle" not in L:
+            raise err("missing (sr of the light's region)", f"{w}.solid_angle", path)
+        # a region may be larger than a hemisphere (one light for a whole map: 4π); a cone of
+        # half-angle α covers Ω = 2π(1 − cos α) up to the full sphere (α = π), so any Ω ≤ 4π is a cone
+        om = min(num(L["solid_angle"], f"{w}.solid_angle", path, lo=0, hi=4 * np.pi * (1 + 1e-9), lo_open=True),
+                 4 * np.pi)
+        if "direction" not in L:
+            raise err("missing", f"{w}.direction", path)
+        dirs.append(unit_vec(L["direction"], f"{w}.direction", path))
+        if "radiance" in L:
+            rads.append(vec(L["radiance"], 3, f"{w}.radiance", path, positive=True))
+        elif "irradiance" in L:
+            rads.append([x / om for x in vec(L["irradiance"], 3, f"{w}.irradiance", path, positive=True)])
+        else:
+            raise err("missing (radiance or irradiance)", f"{w}.radiance", path)
+        omegas.append(om)
+        illum.append(boolean(L.get("illum", False), f"{w}.illum", path))
+    rad = np.array(rads, dtype=np.float64).reshape(-1, 3)
+    om = np.array(omegas, dtype=np.float64)
     doc = dict(doc)
-    doc["arrays"] = arrays
+    doc["arrays"] = {"directions": np.array(dirs, dtype=np.float64).reshape(-1, 3), "solid_angles": om,
+                     "radiance": rad, "irradiance": rad * om[:, None], "illum": np.array(illum, dtype=bool)}
+    doc["frame"] = choice(doc.get("frame", "probe"), ("probe", "world"), "frame", path)
     if doc.get("residual_map"):
-        doc["residual_map"] = str((path.parent / doc["residual_map"]).resolve())
+        rm = Path(doc["residual_map"])
+        doc["residual_map"] = str((base / rm).resolve() if base is not None and not rm.is_absolute() else rm)
     return doc
 
 

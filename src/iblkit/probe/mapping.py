@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from iblkit.errors import IblkitError
+from iblkit.probe.rotation import as_rotation, rotation_matrix  # noqa: F401  (one rotation type)
 from iblkit.probe import angular as _ang
 from iblkit.probe import cube as _cube
 from iblkit.probe import octahedral as _oct
@@ -535,45 +536,6 @@ def _lookup(img, fmt, conv, d, filt):
             v *= wt[..., None]
         out = v if out is None else out + v
     return out
-
-
-# --------------------------------------------------------------------------- rotations
-
-def rotation_matrix(yaw: float = 0.0, pitch: float = 0.0, roll: float = 0.0) -> np.ndarray:
-    """R = R_Y(yaw) · R_X(pitch) · R_Z(roll), angles in degrees, right-hand rule, (3, 3).
-
-    Yaw turns about the up axis +Y (positive: the front −Z swings towards −X,
-    i.e. counter-clockwise seen from above), pitch about +X (positive: −Z tilts
-    up towards +Y), roll about +Z. Applied as intrinsic rotations: roll first,
-    then pitch, then yaw. A rotation R moves the environment: the radiance
-    seen in direction d before is seen in direction R d after.
-    """
-    y, p, r = np.radians([yaw, pitch, roll])
-    cy, sy, cp, sp, cr, sr = np.cos(y), np.sin(y), np.cos(p), np.sin(p), np.cos(r), np.sin(r)
-    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])
-    rz = np.array([[cr, -sr, 0], [sr, cr, 0], [0, 0, 1]])
-    return ry @ rx @ rz
-
-
-def as_rotation(rotation) -> np.ndarray:
-    """None, a 3×3 rotation matrix or (yaw, pitch, roll) in degrees → 3×3 matrix; IblkitError otherwise."""
-    if rotation is None:
-        return np.eye(3)
-    r = np.asarray(rotation, dtype=np.float64)
-    if r.shape == (3,):
-        if not np.all(np.isfinite(r)):
-            raise IblkitError(f"yaw, pitch, roll must be finite, got {r.tolist()}")
-        return rotation_matrix(*r)
-    if r.shape == (9,):
-        r = r.reshape(3, 3)
-    if r.shape != (3, 3):
-        raise IblkitError(f"rotation must be a 3×3 matrix or (yaw, pitch, roll), got shape {r.shape}")
-    if not np.all(np.isfinite(r)) or not np.allclose(r @ r.T, np.eye(3), atol=1e-4) \
-            or abs(np.linalg.det(r) - 1.0) > 1e-4:
-        raise IblkitError("rotation matrix is not a proper rotation (orthonormal, determinant +1)",
-                          hint="give 9 numbers of an orthonormal matrix, row by row, or use yaw,pitch,roll")
-    return r
 
 
 # --------------------------------------------------------------------------- integrals and resampling

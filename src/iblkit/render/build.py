@@ -14,6 +14,8 @@ from iblkit._mitsuba import mitsuba
 from iblkit.errors import IblkitError
 from iblkit.render import envmap as _env
 from iblkit.render import integrator as _integ
+from iblkit.probe.rotation import as_rotation
+from iblkit.render.lookup import DiskLight, DiskLights, lookups_for_environment
 
 
 def _rgb(mi, v):
@@ -263,8 +265,13 @@ def build_mitsuba_scene(scene, aovs=()):
 
     has_emitters = False
     env = spec.get("environment")
+    positional = []
+    if env is not None and env["kind"] != "map":
+        # light with a position (an ILF, probes on a proxy): looked up by the integrator
+        positional = lookups_for_environment(env, spec, scene.source)
+        env = None
     if env is not None:
-        R = _env.rotation_matrix(env["rotation"])
+        R = as_rotation(env["rotation"])
         T = np.eye(4)
         T[:3, :3] = R
         if "constant" in env:
@@ -290,11 +297,12 @@ def build_mitsuba_scene(scene, aovs=()):
                                   aovs=tuple(aovs),
                                   emitter_nee=spec["render"]["env_sampling"] == "importance")
     # suns given in the probe's frame (a sun.json, extracted lights) turn with the environment's rotation
-    R_env = _env.rotation_matrix(env["rotation"]) if env is not None else np.eye(3)
-    cfg.suns = [_integ.DiskLight(tuple((R_env @ np.asarray(s["direction"])).tolist()
-                                       if s.get("frame") == "probe" else s["direction"]),
-                                 s["one_minus_cos"], tuple(s["radiance"]), s["illum"])
-                for s in spec["suns"] if max(s["radiance"]) > 0]
+    R_env = as_rotation(env["rotation"]) if env is not None else np.eye(3)
+    disks = [DiskLight(tuple((R_env @ np.asarray(s["direction"])).tolist()
+                             if s.get("frame") == "probe" else s["direction"]),
+                       s["one_minus_cos"], tuple(s["radiance"]), s["illum"])
+             for s in spec["suns"] if max(s["radiance"]) > 0]
+    cfg.lookups = ([DiskLights(disks)] if disks else []) + positional
 
     arrays = {}
     hidden_ids, shadowless, absorbing = [], [], []

@@ -75,21 +75,6 @@ def to_mitsuba_bitmap(image: np.ndarray, mapping: str, convention: str | None = 
     return np.asarray(out, dtype=np.float32).reshape(hm, wm, 3)
 
 
-def rotation_matrix(rot) -> np.ndarray:
-    """``environment.rotation_deg`` → 3×3 rotation probe frame → world (radiance seen along d
-    in the probe is seen along R d in the world).
-
-    A number is a yaw about +Y (right-handed: the front −Z swings toward −X); three numbers
-    are (yaw, pitch, roll) in degrees and a 3×3 matrix is used as it is — both exactly as
-    :func:`iblkit.probe.as_rotation` reads them, so a rotation means the same in every stage.
-    """
-    from iblkit import probe
-    r = np.asarray(rot, dtype=np.float64)
-    if r.ndim == 0:
-        return probe.rotation_matrix(float(r), 0.0, 0.0)
-    return probe.as_rotation(r)
-
-
 def paint_disk(image: np.ndarray, direction, diameter_deg: float, radiance, convention="iblkit",
                supersample: int = 8) -> np.ndarray:
     """Add a uniform disk (the sun) into a lat-long map, area-weighted per texel.

@@ -6,20 +6,21 @@ kernel, like its built-in ``path``. At every non-delta vertex it takes
 
 * one sample of Mitsuba's emitters (the importance-sampled ``envmap`` and any
   area lights) with the power heuristic against the BSDF (Veach 1997, ch. 9),
-* one sample of the *distant disk lights* ("suns"): a light is picked with
+* one sample of each *light lookup* (:mod:`iblkit.render.lookup`: the distant
+  disk lights or "suns", and positional light such as an incident light field),
+  with the power heuristic against the BSDF. For the suns a light is picked with
   probability ∝ its irradiance luminance, then a direction uniformly inside its
-  cone of half-angle α, pdf = p_k / Ω_k with Ω_k = 2π(1 − cos α). The shadow ray
-  therefore sees the true angular size (correct penumbrae), and MIS against
-  the BSDF keeps glossy highlights clean,
+  cone, so the shadow ray sees the true angular size (correct penumbrae),
 * one BSDF sample, which continues the path; when it leaves the scene it picks
-  up the environment and any sun cone it falls in (MIS-weighted, weight 1
-  after a delta lobe), so mirrors and glass show the disk at its place with
-  radiance × reflectivity (chapter §6.2.1).
+  up the environment and every lookup's radiance from the ray's origin along
+  its direction (MIS-weighted, weight 1 after a delta lobe), so mirrors and
+  glass show the sun's disk at its place with radiance × reflectivity
+  (chapter §6.2.1).
 
 Lights flagged ``illum`` (RADIANCE's term, chapter §6.2.3) light the scene but
 are skipped by camera rays, which see the environment behind them.
 
-The environment and the suns are separate integrands (the environment is the
+The environment and the lookups are separate integrands (the environment is the
 probe *without* the sun when an explicit sun is given), so each gets its own
 two-strategy MIS and nothing is counted twice.
 
@@ -29,46 +30,19 @@ equals ``max_depth`` B + 2.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from iblkit._mitsuba import mitsuba
+from iblkit.render.lookup import DiskLight, DiskLights, LightLookup  # noqa: F401  (DiskLight re-exported)
 
 NAME = "iblpath"
-
-
-@dataclass
-class DiskLight:
-    """A distant light of uniform radiance over a cone (the sun, or an extracted light).
-
-    direction : unit vector toward the light (world frame).
-    one_minus_cos : 1 − cos(half-angle), kept in float64 (≈1e-5 for the sun: cos α itself
-        would lose 0.6 % of the solid angle in float32).
-    radiance : RGB radiance inside the cone.
-    illum : light the scene but stay invisible to camera rays.
-    """
-
-    direction: tuple
-    one_minus_cos: float
-    radiance: tuple
-    illum: bool = False
-
-    @property
-    def solid_angle(self) -> float:
-        return 2.0 * math.pi * self.one_minus_cos
-
-    @property
-    def irradiance(self) -> np.ndarray:
-        return np.asarray(self.radiance, float) * self.solid_angle
 
 
 @dataclass
 class IntegratorConfig:
     max_depth: int = 10
     rr_depth: int = 5
-    suns: list = field(default_factory=list)
+    lookups: list = field(default_factory=list)          # LightLookup instances (suns, ILF, …)
     has_emitters: bool = True           # Mitsuba emitters (envmap / area lights) exist
     emitter_nee: bool = True            # sample them (False: found by BSDF rays only — a diagnostic)
     camera_hidden: list = field(default_factory=list)   # shapes camera rays pass through
@@ -133,46 +107,12 @@ def _make_class(mi_module):
             self.max_depth = int(self.cfg.max_depth) if self.cfg.max_depth >= 0 else 2 ** 31 - 1
             self.rr_depth = int(self.cfg.rr_depth)
             self._aov_names = _aov_channel_names(self.cfg)
-            suns = self.cfg.suns
-            w = np.array([max(_luminance(s.irradiance), 1e-30) for s in suns]) if suns else np.zeros(0)
-            self.sun_select = (w / w.sum()).tolist() if suns else []
 
         def aov_names(self):
             return self._aov_names
 
         def to_string(self):
-            return f"IblPathIntegrator[max_depth={self.max_depth}, suns={len(self.cfg.suns)}]"
-
-        # -- the suns ------------------------------------------------------------
-        def _sun_eval(self, d, camera_ray):
-            """Radiance of all sun cones containing direction d, and their summed pdf."""
-            Ls = mi.Spectrum(0.0)
-            pdf = mi.Float(0.0)
-            for k, s in enumerate(self.cfg.suns):
-                c = mi.Vector3f(*s.direction)
-                diff = d - c
-                # 1 − cos = |d − c|²/2 for unit vectors: robust where cos α ≈ 1 − 1e-5
-                inside = dr.squared_norm(diff) <= mi.Float(2.0 * s.one_minus_cos)
-                seen = inside if not s.illum else inside & ~camera_ray
-                Ls += dr.select(seen, mi.Spectrum(*s.radiance), 0.0)
-                pdf += dr.select(inside, self.sun_select[k] / s.solid_angle, 0.0)
-            return Ls, pdf
-
-        def _sun_sample(self, u1, u2):
-            """Pick a sun ∝ irradiance, then a direction uniformly inside its cone."""
-            suns = self.cfg.suns
-            cdf = np.cumsum(self.sun_select)
-            one_minus_cos = mi.Float(suns[-1].one_minus_cos)
-            axis = mi.Vector3f(*suns[-1].direction)
-            for k in range(len(suns) - 2, -1, -1):
-                pick = u1 < float(cdf[k])
-                one_minus_cos = dr.select(pick, suns[k].one_minus_cos, one_minus_cos)
-                axis = dr.select(pick, mi.Vector3f(*suns[k].direction), axis)
-            s = u2.x * one_minus_cos                       # 1 − cos θ, uniform in the cone
-            sin_t = dr.safe_sqrt(s * (2.0 - s))
-            sp, cp = dr.sincos(dr.two_pi * u2.y)
-            local = mi.Vector3f(sin_t * cp, sin_t * sp, 1.0 - s)
-            return dr.normalize(mi.Frame3f(axis).to_world(local))
+            return f"IblPathIntegrator[max_depth={self.max_depth}, lookups={len(self.cfg.lookups)}]"
 
         @dr.syntax
         def _unoccluded(self, scene, ray, active):
@@ -258,11 +198,12 @@ def _make_class(mi_module):
                     else:
                         w_em = mi.Float(1.0)
                     L += beta * w_em * ds.emitter.eval(si, active)
-                if dr.hint(len(cfg.suns) > 0, mode="scalar"):
-                    escaped = active & ~si.is_valid()
-                    Ls, sun_pdf = self._sun_eval(ray.d, camera_ray)
-                    w_sun = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, sun_pdf))
-                    L += dr.select(escaped, beta * w_sun * Ls, 0.0)
+                escaped = active & ~si.is_valid()
+                for lk in cfg.lookups:
+                    # light from outside the geometry, seen from the ray's origin along its direction
+                    Le = lk.eval(ray.o, ray.d, camera_ray, escaped)
+                    w_lk = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, lk.pdf(ray.o, ray.d, escaped)))
+                    L += dr.select(escaped, beta * w_lk * Le, 0.0)
 
                 active_next = active & si.is_valid() & (depth + 1 < self.max_depth)
                 active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
@@ -279,19 +220,16 @@ def _make_class(mi_module):
                     w = dr.select(ds.delta, 1.0, mis_weight(ds.pdf, bp))
                     L += dr.select(act, beta * w * bv * em_w, 0.0)
 
-                # ---- NEE: distant disk lights
-                if dr.hint(len(cfg.suns) > 0, mode="scalar"):
-                    u1 = sampler.next_1d()
-                    u2 = sampler.next_2d()
-                    d = self._sun_sample(u1, u2)
-                    Ls, sun_pdf = self._sun_eval(d, mi.Bool(False))
-                    wo = si.to_local(d)
-                    act = active_em & (sun_pdf > 0.0)
-                    bv, bp = bsdf.eval_pdf(bsdf_ctx, si, wo, act)
-                    act &= dr.any(bv != 0.0)
+                # ---- NEE: each light lookup (suns, positional light)
+                for lk in cfg.lookups:
+                    d, lk_pdf = lk.sample(si.p, sampler.next_1d(), sampler.next_2d(), active_em)
+                    act = active_em & (lk_pdf > 0.0)
+                    Le = lk.eval(si.p, d, mi.Bool(False), act)
+                    bv, bp = bsdf.eval_pdf(bsdf_ctx, si, si.to_local(d), act)
+                    act &= dr.any(bv != 0.0) & dr.any(Le != 0.0)
                     vis = act & self._unoccluded(scene, si.spawn_ray(d), act)
-                    w = mis_weight(sun_pdf, bp)
-                    L += dr.select(vis, beta * w * bv * Ls / sun_pdf, 0.0)
+                    w = mis_weight(lk_pdf, bp)
+                    L += dr.select(vis, beta * w * bv * Le / lk_pdf, 0.0)
 
                 # ---- BSDF sample: continue the path
                 bs, bw = bsdf.sample(bsdf_ctx, si, sampler.next_1d(), sampler.next_2d(), active_next)
@@ -364,8 +302,3 @@ def _aov_channel_names(cfg: IntegratorConfig) -> list[str]:
     if "mask" in cfg.aovs:
         names += [f"mask.{i}" for i in range(len(cfg.mask_shapes))]
     return names
-
-
-def _luminance(rgb) -> float:
-    r, g, b = (float(x) for x in rgb)
-    return 0.2126 * r + 0.7152 * g + 0.0722 * b

@@ -15,7 +15,7 @@ from iblkit.sun.irradiance import (clamped_cosine_sh_coefficients, diffuse_irrad
                                    probe_flux_elements, sh_diffuse_irradiance, sphere_tiles)
 from iblkit.sun.model import (SUN_DIAMETER_DEG, sun_diffuse_sphere, sun_disk_samples, sun_radiance,
                               sun_solid_angle, sun_unit_radiance, sun_unit_radiance_chapter)
-from iblkit.sun.outputs import load_sun_json, rotate_sun, rotation_matrix, sun_rad_text, write_sun_outputs
+from iblkit.sun.outputs import load_sun_json, read_sun_light, rotate_sun, sun_rad_text, write_sun_outputs
 from iblkit.sun.paint import sun_disk_coverage, sun_probe_image
 from iblkit.sun.recover import (SUN_JSON_KEYS, SunResult, calibrate_sun_inputs, recover_sun,
                                 recover_sun_from_shoot, truth_check)
@@ -27,9 +27,9 @@ __all__ = [
     "alpha_region_mean", "alpha_weighted_least_squares", "angle_between_deg", "calibrate_sun_inputs",
     "centroid_direction", "clamped_cosine_sh_coefficients", "detect_sun", "diffuse_irradiance",
     "diffuse_irradiance_culled", "diffuse_sphere_from_probe", "diffuse_sphere_normals", "disk_footprint",
-    "disk_footprint_fit", "disk_footprint_mask", "harmonic_fill", "load_sun_json", "mirrorball_centroid",
+    "disk_footprint_fit", "disk_footprint_mask", "harmonic_fill", "load_sun_json", "read_sun_light", "mirrorball_centroid",
     "mirrorball_pixel_directions", "probe_flux_elements", "recover_sun", "recover_sun_from_shoot",
-    "rotate_sun", "rotation_matrix", "saturated_plateau", "saturated_regions", "sh_diffuse_irradiance",
+    "rotate_sun", "saturated_plateau", "saturated_regions", "sh_diffuse_irradiance",
     "shading_direction", "solar_direction", "sphere_tiles", "sun_diffuse_sphere", "sun_disk_coverage",
     "sun_disk_samples", "sun_fit_pixels", "sun_probe_image", "sun_rad_text", "sun_radiance",
     "sun_solid_angle", "sun_unit_radiance", "sun_unit_radiance_chapter", "truth_check", "verify_sun",

@@ -17,40 +17,13 @@ from pathlib import Path
 import numpy as np
 
 from iblkit.errors import IblkitError
+from iblkit.probe.rotation import as_rotation
 from iblkit.sun.recover import SUN_JSON_KEYS, SunResult
-
-
-def rotation_matrix(spec) -> np.ndarray:
-    """A probe → world rotation from a yaw in degrees about +Y, 9 numbers (row-major) or a 3×3 array.
-
-    A text spec is either one number (``"30"``: yaw, right-handed about +Y)
-    or nine comma-separated numbers. The matrix must be a proper rotation.
-    """
-    if isinstance(spec, str):
-        try:
-            vals = [float(x) for x in spec.replace(" ", "").split(",") if x]
-        except ValueError:
-            raise IblkitError(f"cannot parse rotation {spec!r}", path="--rotate",
-                              hint="give a yaw in degrees about +Y, or 9 comma-separated matrix entries") from None
-    else:
-        vals = list(np.asarray(spec, dtype=np.float64).ravel())
-    if len(vals) == 1:
-        t = math.radians(vals[0])
-        r = np.array([[math.cos(t), 0.0, math.sin(t)], [0.0, 1.0, 0.0], [-math.sin(t), 0.0, math.cos(t)]])
-    elif len(vals) == 9:
-        r = np.array(vals, dtype=np.float64).reshape(3, 3)
-    else:
-        raise IblkitError(f"rotation needs 1 (yaw) or 9 numbers, got {len(vals)}", path="--rotate",
-                          hint="e.g. --rotate 30 or --rotate 1,0,0,0,1,0,0,0,1")
-    if not np.allclose(r @ r.T, np.eye(3), atol=1e-5) or np.linalg.det(r) < 0:
-        raise IblkitError("rotation matrix is not a proper rotation (orthonormal, det +1)", path="--rotate")
-    return r
 
 
 def rotate_sun(result: SunResult, rotation) -> SunResult:
     """The same sun with its direction (and cross-check directions) mapped by ``rotation`` (3×3)."""
-    r = rotation_matrix(rotation) if not isinstance(rotation, np.ndarray) or rotation.shape != (3, 3) \
-        else rotation
+    r = as_rotation(rotation)
     rot = (lambda v: None if v is None else r @ np.asarray(v, dtype=np.float64))
     solar = None
     if result.solar is not None:
@@ -83,7 +56,7 @@ def write_sun_outputs(result: SunResult, out_dir: str | os.PathLike, *, rotation
     truth comparison when known); it is written last.
 
     Every file is written atomically. The images stay in the probe's and the
-    gray sphere's frames; ``rotation`` (see :func:`rotation_matrix`) maps the
+    gray sphere's frames; ``rotation`` (any form :func:`iblkit.probe.as_rotation` reads) maps the
     directions of sun.json / sun.rad to a world frame. Returns {name: path}.
     """
     from iblkit.io import atomic_output, write_image, write_json
@@ -151,3 +124,32 @@ def load_sun_json(path: str | os.PathLike) -> SunResult:
                      rms_error=None if rms is None else float(rms), method=str(doc["method"]),
                      solar=doc.get("solar"),
                      rotation=None if doc.get("rotation") is None else np.asarray(doc["rotation"], np.float64))
+
+
+#: keys of a sun.json the renderer reads (the rest — uncertainties, solar position … — is for people)
+SUN_LIGHT_KEYS = ("direction", "diameter_deg", "radiance", "irradiance", "illum", "frame")
+
+
+def read_sun_light(path: str | os.PathLike) -> dict | None:
+    """The one reader of a sun.json as a light: ``{"direction", "diameter_deg", "radiance" | "irradiance",
+    "frame", ["illum"]}`` (values as written, checked by the scene schema), or None when the file says
+    the sun was not found (``direction`` null: an overcast probe is the whole light).
+
+    ``frame`` is ``"probe"`` (directions in the probe's frame, as :func:`write_sun_outputs` writes
+    them) unless the file says ``"frame": "world"`` (written with ``--rotate``).
+    """
+    from iblkit.io import read_json
+    p = Path(path)
+    if p.is_dir():
+        p = p / "sun.json"
+    doc = read_json(p, "sun file", hint="run `iblkit sun ... --out DIR`, or give the sun inline")
+    if not isinstance(doc, dict):
+        raise IblkitError("a sun.json must hold an object", path=p)
+    if "direction" in doc and doc["direction"] is None:
+        return None
+    frame = doc.get("frame", "probe")
+    if frame not in ("probe", "world"):
+        raise IblkitError(f"frame: unknown value {frame!r}", path=p, hint="'probe' (default) or 'world'")
+    light = {k: doc[k] for k in SUN_LIGHT_KEYS if k in doc}
+    light["frame"] = frame
+    return light
