@@ -295,7 +295,8 @@ def build_mitsuba_scene(scene, aovs=()):
 
     cfg = _integ.IntegratorConfig(max_depth=spec["render"]["max_depth"], rr_depth=spec["render"]["rr_depth"],
                                   aovs=tuple(aovs),
-                                  emitter_nee=spec["render"]["env_sampling"] == "importance")
+                                  emitter_nee=spec["render"]["env_sampling"] == "importance",
+                                  caustics=spec["render"]["caustics"])
     # suns given in the probe's frame (a sun.json, extracted lights) turn with the environment's rotation
     R_env = as_rotation(env["rotation"]) if env is not None else np.eye(3)
     disks = [DiskLight(tuple((R_env @ np.asarray(s["direction"])).tolist()

@@ -50,6 +50,7 @@ class IntegratorConfig:
     absorbing: list = field(default_factory=list)       # (shape, sigma_a RGB) interiors
     mask_shapes: list = field(default_factory=list)     # (name, shape) for the mask AOV
     aovs: tuple = ()
+    caustics: str = "path"            # "off": after a diffuse vertex, specular surfaces absorb the ray
 
 
 _CONFIGS: dict[int, IntegratorConfig] = {}
@@ -163,6 +164,7 @@ def _make_class(mi_module):
             prev_si = dr.zeros(mi.Interaction3f)
             prev_pdf = mi.Float(1.0)
             prev_delta = mi.Bool(True)
+            after_diffuse = mi.Bool(False)   # a non-delta vertex lies behind (for caustics = off)
             n_aov = len(self._aov_names)
             aov = [mi.Float(0.0) for _ in range(n_aov)]
 
@@ -206,6 +208,11 @@ def _make_class(mi_module):
                     L += dr.select(escaped, beta * w_lk * Le, 0.0)
 
                 active_next = active & si.is_valid() & (depth + 1 < self.max_depth)
+                if dr.hint(cfg.caustics == "off", mode="scalar"):
+                    # Cycles' caustic filter, for comparisons with its *_nocaustics renders: a purely
+                    # specular surface reached after a diffuse (or glossy) vertex absorbs the ray
+                    delta_only = ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+                    active_next &= ~(after_diffuse & delta_only)
                 active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
 
                 # ---- NEE: Mitsuba emitters (envmap, area lights)
@@ -239,6 +246,7 @@ def _make_class(mi_module):
                 prev_si = mi.Interaction3f(dr.detach(si, True))
                 prev_pdf = bs.pdf
                 prev_delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+                after_diffuse |= active_next & ~prev_delta
 
                 beta_max = dr.max(beta)
                 active_next &= beta_max != 0.0

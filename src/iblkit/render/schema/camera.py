@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from iblkit.render.schema.keys import CAMERA_KEYS, PIXEL_FILTERS, RENDER_KEYS
+from iblkit.render.schema.keys import CAMERA_KEYS, CAUSTICS, PIXEL_FILTERS, RENDER_KEYS
 from iblkit.validate import check_keys, choice, err as _err, num, vec
 
 
@@ -91,7 +91,8 @@ def render_options(r, src) -> dict:
            "pass_spp": num(r.get("pass_spp", 16), "render.pass_spp", src, lo=1, hi=2 ** 16, integer=True),
            "time_budget": None,
            "env_sampling": choice(r.get("env_sampling", "importance"), ("importance", "bsdf"),
-                                  "render.env_sampling", src)}
+                                  "render.env_sampling", src),
+           "caustics": choice(r.get("caustics", "path"), CAUSTICS, "render.caustics", src)}
     if out["max_depth"] == 0:
         raise _err("must be −1 (unbounded) or ≥ 1", "render.max_depth", src)
     if r.get("time_budget") is not None:
