@@ -181,7 +181,7 @@ def test_world_frame_sun_json_is_not_rotated_twice(inputs, tmp_path):
     """A sun.json written by `iblkit sun --rotate` is in the world frame already (it says so): with the
     same rotation on the probe, the composite's sun is the probe-frame sun rotated once."""
     from iblkit.composite import scene_from_dict
-    from iblkit.sun import rotation_matrix
+    from iblkit.probe import as_rotation as rotation_matrix
     d, shoot, scene, light = inputs
     R = rotation_matrix("35")
     sun_w = dict(light.sun, direction=(R @ np.asarray(light.sun["direction"])).tolist(), frame="world",

@@ -1,7 +1,7 @@
 """Firefly suppression: rare bright paths in one sample half are taken out, nothing else changes."""
 import numpy as np
 
-from iblkit.composite.pipeline import HalfRenders, firefly_free
+from iblkit.composite.renders import HalfRenders, firefly_free
 
 
 def _halves(a, b):

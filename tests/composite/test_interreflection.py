@@ -38,14 +38,14 @@ def corner():
 
 
 def test_iterations_remove_the_stand_in_bias(corner):
-    from iblkit.composite import build_local_meshes, recover_albedo
+    from iblkit.composite import RenderSettings, build_local_meshes, recover_albedo
     meshes = build_local_meshes(corner.camera, corner.local, [], None)
     wall_px = meshes[1].pixel_cover
     ground_px = meshes[0].pixel_cover
     res = {}
     for k in (0, 2):
-        a, E, cov = recover_albedo(corner.plate, corner.camera, meshes, corner.lighting, spp=256, seed=3,
-                                   max_depth=8, iterations=k)
+        a, E, cov = recover_albedo(corner.plate, corner.camera, meshes, corner.lighting,
+                                   RenderSettings(spp=256, seed=3, max_depth=8), iterations=k)
         res[k] = (np.median(a[ground_px].mean(-1)), np.median(a[wall_px].mean(-1)))
     print(f"\ncorner, ground 0.3 / wall 0.7: recovered (median) after 0 iterations {np.round(res[0], 4)}, "
           f"after 2 iterations {np.round(res[2], 4)}")

@@ -38,7 +38,7 @@ def lighting(shoot):
 @pytest.fixture(scope="module")
 def result(shoot, lighting, tmp_path_factory):
     from iblkit.composite import composite_scene
-    from iblkit.composite.pipeline import truth_files
+    from iblkit.composite.scene import truth_files
     cs = downsampled_scene(shoot, F, lighting)
     cs.truth = truth_files(shoot)
     out = tmp_path_factory.mktemp("sun_dev")

@@ -117,39 +117,37 @@ class Camera:
         return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def camera_from_dict(d: dict, *, where: str = "camera") -> Camera:
-    """Build a :class:`Camera` from issue 4's ``camera`` table, with clear errors."""
-    if not isinstance(d, dict):
-        raise IblkitError("must be a table with position, look_at, up, vfov_deg, width, height", path=where)
-    missing = [k for k in ("position", "look_at", "vfov_deg", "width", "height") if k not in d]
-    if missing:
-        raise IblkitError(f"missing key(s) {', '.join(missing)}", path=where,
+def camera_from_dict(d: dict, *, where: str = "camera", src=None) -> Camera:
+    """Build a :class:`Camera` from a scene's ``camera`` table (checked by the scene schema).
+
+    The composite's own rules on top: a pinhole (perspective) camera with a box pixel filter
+    (the plate's pixels are box means) and its principal point at the image centre.
+    """
+    from iblkit.render.schema.camera import camera as validate_camera
+    if not isinstance(d, dict) or "vfov_deg" not in d and "intrinsics" not in d:
+        raise IblkitError("needs position, look_at, up, vfov_deg, width, height", path=src,
                           hint="give the camera as position, look_at, up, vfov_deg, width, height, "
                                "or solve it from the plate with --points points.csv")
     try:
-        pos = tuple(float(x) for x in d["position"])
-        at = tuple(float(x) for x in d["look_at"])
-        up = tuple(float(x) for x in d.get("up", (0.0, 1.0, 0.0)))
-        vfov = float(d["vfov_deg"])
-        w, h = int(d["width"]), int(d["height"])
-    except (TypeError, ValueError) as e:
-        raise IblkitError(f"bad value ({e})", path=where) from None
-    if len(pos) != 3 or len(at) != 3 or len(up) != 3:
-        raise IblkitError("position, look_at and up must have 3 numbers each", path=where)
-    fwd = np.subtract(at, pos)
-    if np.linalg.norm(fwd) < 1e-9:
-        raise IblkitError("look_at equals position", path=where, hint="move look_at to a point in front of the camera")
-    if np.linalg.norm(np.cross(fwd / np.linalg.norm(fwd), up)) < 1e-6:
-        raise IblkitError("up is parallel to the viewing direction", path=where, hint="use up = [0, 1, 0] unless the camera looks straight up or down")
-    if not (0.0 < vfov < 179.0):
-        raise IblkitError(f"vfov_deg = {vfov} is not in (0, 179)", path=where)
-    if w <= 0 or h <= 0:
-        raise IblkitError(f"width × height = {w} × {h} is not a valid image size", path=where)
-    pf = d.get("pixel_filter", "box")
-    if pf not in ("box", None):
-        raise IblkitError(f"pixel_filter {pf!r}: compositing needs a box filter (the plate's pixels are box means)",
-                          path=where)
-    return Camera(pos, at, up, vfov, w, h)
+        c = validate_camera(d, src)
+    except IblkitError as e:
+        msg = e.message if e.message.startswith("camera") or where == "camera" else f"{where}: {e.message}"
+        raise IblkitError(msg, path=e.path, hint=e.hint) from None
+    return camera_from_spec(c, where=where, src=src)
+
+
+def camera_from_spec(c: dict, *, where: str = "camera", src=None) -> Camera:
+    """A validated camera (:func:`iblkit.render.schema.camera.camera`) → :class:`Camera`."""
+    if c["projection"] != "perspective":
+        raise IblkitError(f"{where}.projection: compositing needs a pinhole (perspective) camera", path=src)
+    if c["pixel_filter"] != "box":
+        raise IblkitError(f"{where}.pixel_filter {c['pixel_filter']!r}: compositing needs a box filter "
+                          "(the plate's pixels are box means)", path=src)
+    if any(abs(x) > 1e-6 for x in c.get("principal_point", (0.0, 0.0))):
+        raise IblkitError(f"{where}.intrinsics: the principal point must be the image centre for compositing",
+                          path=src)
+    return Camera(tuple(c["position"]), tuple(c["look_at"]), tuple(c["up"]), float(c["vfov_deg"]),
+                  int(c["width"]), int(c["height"]))
 
 
 def camera_from_opencv(K: np.ndarray, R: np.ndarray, t: np.ndarray, width: int, height: int,

@@ -28,7 +28,6 @@ renderer's convention.
 """
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass, field
 
@@ -37,7 +36,7 @@ import numpy as np
 from iblkit.composite.camera import Camera
 from iblkit.errors import IblkitError
 
-MODES = ("albedo", "radiance", "distant")
+from iblkit.render.schema.keys import LOCAL_MODES as MODES  # noqa: E402,F401  (albedo, radiance, distant)
 
 
 @dataclass
@@ -113,68 +112,25 @@ def drop_hidden_cells(meshes: list[SurfaceMesh]) -> list[SurfaceMesh]:
     return out
 
 
-def _did_you_mean(key, options):
-    m = difflib.get_close_matches(str(key), list(options), n=1)
-    return f"did you mean {m[0]!r}?" if m else f"allowed: {', '.join(sorted(options))}"
+def parse_local_surface(d: dict, where: str, *, base=None, src=None) -> LocalSurface:
+    """One entry of the scene file's ``local_scene`` list → :class:`LocalSurface` (checked by the scene schema)."""
+    from iblkit.render.schema.objects import local_surface
+    return local_surface_from_spec(local_surface(d, base, src, where))
 
 
-def parse_local_surface(d: dict, where: str) -> LocalSurface:
-    """One entry of the scene file's ``local_scene`` list → :class:`LocalSurface`."""
-    allowed = {"type", "mode", "name", "point", "normal", "radius", "center", "vertices", "faces", "mesh"}
-    for k in d:
-        if k not in allowed:
-            raise IblkitError(f"unknown key {k!r}", path=f"{where}.{k}", hint=_did_you_mean(k, allowed))
-    kind = d.get("type", "plane")
-    if kind not in ("plane", "polygon", "mesh"):
-        raise IblkitError(f"unknown local surface type {kind!r}", path=f"{where}.type",
-                          hint=_did_you_mean(kind, ("plane", "polygon", "mesh")))
-    mode = d.get("mode", "albedo")
-    if mode not in MODES:
-        raise IblkitError(f"unknown mode {mode!r}", path=f"{where}.mode", hint=_did_you_mean(mode, MODES))
-    s = LocalSurface(kind=kind, mode=mode, name=str(d.get("name", kind)))
-    try:
-        if kind == "plane":
-            s.point = np.asarray(d.get("point", (0.0, 0.0, 0.0)), float).reshape(3)
-            n = np.asarray(d.get("normal", (0.0, 1.0, 0.0)), float).reshape(3)
-            if np.linalg.norm(n) < 1e-12:
-                raise IblkitError("normal is zero", path=f"{where}.normal")
-            s.normal = n / np.linalg.norm(n)
-            if "radius" in d:
-                s.radius = float(d["radius"])
-                if not s.radius > 0:
-                    raise IblkitError("radius must be positive", path=f"{where}.radius")
-            if "center" in d:
-                s.center = np.asarray(d["center"], float).reshape(3)
-        elif kind == "polygon":
-            s.vertices = np.asarray(d["vertices"], float).reshape(-1, 3)
-            if len(s.vertices) < 3:
-                raise IblkitError("a polygon needs at least 3 vertices", path=f"{where}.vertices")
-            c = s.vertices.mean(0)
-            _, sv, vt = np.linalg.svd(s.vertices - c)
-            if sv[1] < 1e-9 * max(sv[0], 1e-12):
-                raise IblkitError("the polygon's vertices are collinear", path=f"{where}.vertices")
-            if sv[2] > 1e-4 * sv[0]:
-                raise IblkitError("the polygon is not planar", path=f"{where}.vertices",
-                                  hint="split it into planar polygons, or give it as a mesh")
-            s.point, s.normal = c, vt[2]
-        else:
-            if "mesh" in d:
-                s.extra["mesh"] = d["mesh"]
-            else:
-                s.vertices = np.asarray(d["vertices"], float).reshape(-1, 3)
-                s.faces = np.asarray(d["faces"], np.int64).reshape(-1, 3)
-    except KeyError as e:
-        raise IblkitError(f"missing key {e.args[0]!r}", path=where) from None
-    except (TypeError, ValueError) as e:
-        raise IblkitError(f"bad value ({e})", path=where) from None
+def local_surface_from_spec(v: dict) -> LocalSurface:
+    """A validated local surface (:func:`iblkit.render.schema.objects.local_surface`) → :class:`LocalSurface`."""
+    s = LocalSurface(kind=v["type"], mode=v["mode"], name=v["name"])
+    arr = (lambda x: None if x is None else np.asarray(x, float))
+    s.point, s.normal, s.center = arr(v.get("point")), arr(v.get("normal")), arr(v.get("center"))
+    s.radius = v.get("radius")
+    if v.get("vertices") is not None:
+        s.vertices = np.asarray(v["vertices"], float).reshape(-1, 3)
+    if v.get("faces") is not None:
+        s.faces = np.asarray(v["faces"], np.int64).reshape(-1, 3)
+    if v.get("mesh") is not None:
+        s.extra["mesh"] = v["mesh"]
     return s
-
-
-def ground_surface_from_scene(ground_plane: dict, where: str = "ground_plane") -> LocalSurface:
-    """Issue 4's ``ground_plane`` {point, normal} as an ``albedo`` local surface."""
-    d = {"type": "plane", "mode": "albedo", "name": "ground"}
-    d.update(ground_plane)
-    return parse_local_surface(d, where)
 
 
 # --- geometry ---------------------------------------------------------------

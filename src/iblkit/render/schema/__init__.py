@@ -25,7 +25,7 @@ from pathlib import Path
 from iblkit.errors import IblkitError
 from iblkit.render.schema.camera import camera as _camera, render_options
 from iblkit.render.schema.composite import composite_keys
-from iblkit.render.schema.keys import (COMPOSITE_KEYS, LATLONG_CONVENTIONS, MAPPINGS, MATERIAL_KEYS, METALS,  # noqa: F401
+from iblkit.render.schema.keys import (CAMERA_KEYS, COMPOSITE_KEYS, LATLONG_CONVENTIONS, MAPPINGS, MATERIAL_KEYS, METALS,  # noqa: F401
                                        PROBE_FORMATS, SCENE_KEYS)
 from iblkit.render.schema.light import environment, lights_file, suns
 from iblkit.render.schema.objects import area_light, ground_plane, scene_object
@@ -92,10 +92,17 @@ def scene_version(raw: dict, src) -> int:
 
 
 def _scene_camera(raw, comp, src):
+    if comp["camera_points"] or comp["camera_vanishing"]:
+        # the composite solves the camera from the plate; a camera table may give its size and vfov
+        c = raw.get("camera", {}) or {}
+        check_keys(c, CAMERA_KEYS, "camera", src)
+        for k, lo, hi, integer in (("width", 1, 32768, True), ("height", 1, 32768, True),
+                                   ("vfov_deg", 0, 179.9, False)):
+            if k in c:
+                num(c[k], f"camera.{k}", src, lo=lo, hi=hi, integer=integer, lo_open=not integer)
+        return None
     if "camera" in raw:
         return _camera(raw["camera"], src)
-    if comp["camera_points"] or comp["camera_vanishing"]:
-        return None                       # the composite solves it from the plate
     raise _err("missing (a scene needs a camera)", "camera", src,
                "give the camera, or (composites) correspondences in camera_points")
 
