@@ -142,6 +142,21 @@ def test_pbrt_octahedral():
     assert resolve("latlong", "pbrt").fmt == "octahedral"
 
 
+def test_octahedral_bilinear_folds_each_tap_on_its_own():
+    # a smooth field L(d) = 1 + a·d: bilinear lookups within half a texel of the square's edges
+    # (where taps fold across the edge) must be as good as those inside
+    n = 32
+    a = np.array([0.3, -0.5, 0.8])
+    d, _ = directions("octahedral", n, n)
+    img = (1.0 + d @ a)[..., None]
+    rng = np.random.default_rng(0)
+    px, py = rng.uniform(0, 1, (2, 20000))
+    edge = np.minimum(np.minimum(px, 1 - px), np.minimum(py, 1 - py)) < 0.5 / n
+    dd, _ = pixel_to_direction("octahedral", px * n - 0.5, py * n - 0.5, n, n)
+    err = np.abs(sample(img, "octahedral", dd)[..., 0] - (1.0 + dd @ a))
+    assert edge.sum() > 1000 and err[edge].max() < 1.25 * err[~edge].max()
+
+
 def test_sample_bilinear_exact_on_texel_centres_and_continuous_across_seams():
     rng = np.random.default_rng(3)
     for fmt, conv, n in CASES:

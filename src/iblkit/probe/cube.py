@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from iblkit.probe.panorama import Layout, PanoramaFormat
+
 FACE_NAMES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
 CUBE_CONVENTIONS = ("openexr", "texel")
 
@@ -106,3 +108,141 @@ def face_solid_angles(n: int, convention: str = "openexr") -> np.ndarray:
     else:
         lo, hi = -1.0 + 2.0 * l / n, -1.0 + 2.0 * (l + 1) / n
     return rectangle_solid_angle(lo[None, :], hi[None, :], lo[:, None], hi[:, None])
+
+
+# --------------------------------------------------------------------------- the cube strip and the cross as formats
+# Both go through a face's canonical texel coordinates (l_x, l_y); ``cross`` says which image layout holds them.
+
+def _cross_lookup():
+    grid = -np.ones((4, 3), dtype=np.int64)
+    rot = np.zeros((4, 3), dtype=bool)
+    for f, (r, c, rotated) in CROSS_LAYOUT.items():
+        grid[r, c] = f
+        rot[r, c] = rotated
+    return grid, rot
+
+
+def _face_local(cross, x, y, n):
+    """Image coordinates → (face, l_x, l_y) in canonical face coordinates, valid mask."""
+    x = np.asarray(x, np.float64)
+    y = np.asarray(y, np.float64)
+    if not cross:
+        face = np.clip(np.floor((y + 0.5) / n), 0, 5).astype(np.int64)
+        return face, x, y - face * n, np.ones(np.broadcast(x, y).shape, bool)
+    grid, rot = _cross_lookup()
+    col = np.floor((x + 0.5) / n).astype(np.int64)
+    row = np.floor((y + 0.5) / n).astype(np.int64)
+    inside = (col >= 0) & (col < 3) & (row >= 0) & (row < 4)
+    cc, rr = np.clip(col, 0, 2), np.clip(row, 0, 3)
+    face = np.where(inside, grid[rr, cc], -1)
+    lx, ly = x - cc * n, y - rr * n
+    r = rot[rr, cc]
+    lx, ly = np.where(r, (n - 1) - lx, lx), np.where(r, (n - 1) - ly, ly)
+    return face, lx, ly, face >= 0
+
+
+def _face_image_xy(cross, face, lx, ly, n):
+    """Canonical face coordinates → image coordinates (x, y)."""
+    face = np.asarray(face)
+    if not cross:
+        return np.asarray(lx, np.float64), face * n + np.asarray(ly, np.float64)
+    rows = np.array([CROSS_LAYOUT[f][0] for f in range(6)])
+    cols = np.array([CROSS_LAYOUT[f][1] for f in range(6)])
+    rot = np.array([CROSS_LAYOUT[f][2] for f in range(6)])
+    r = rot[face]
+    lx = np.where(r, (n - 1) - lx, lx)
+    ly = np.where(r, (n - 1) - ly, ly)
+    return cols[face] * n + lx, rows[face] * n + ly
+
+
+def _texels(cross, conv):
+    """The texel convention: the cross always tiles its faces (``texel``)."""
+    return "texel" if cross else conv
+
+
+def _pixel_to_direction(cross, x, y, h, w, n, conv):
+    cc = _texels(cross, conv)
+    face, lx, ly, valid = _face_local(cross, x, y, n)
+    a = face_plane_coord(lx, n, cc)
+    b = face_plane_coord(ly, n, cc)
+    d = cube_face_direction(np.where(valid, face, 5), np.where(valid, a, 0.0), np.where(valid, b, 0.0))
+    return d, valid
+
+
+def _direction_to_pixel(cross, d, h, w, n, conv):
+    cc = _texels(cross, conv)
+    face, a, b = cube_face_coords(d)
+    return _face_image_xy(cross, face, face_texel_coord(a, n, cc), face_texel_coord(b, n, cc), n)
+
+
+def _pixel_jacobian(cross, x, y, h, w, n, conv):
+    """dΩ = da db / (1 + a² + b²)^{3/2} on the face plane, times (da/dl)²; 0 off the faces."""
+    cc = _texels(cross, conv)
+    face, lx, ly, valid = _face_local(cross, x, y, n)
+    a = face_plane_coord(lx, n, cc)
+    b = face_plane_coord(ly, n, cc)
+    scale = (2.0 / (n - 1)) ** 2 if cc == "openexr" else (2.0 / n) ** 2
+    inside = valid & (np.abs(a) <= 1.0) & (np.abs(b) <= 1.0)
+    return np.where(inside, scale / (1.0 + a * a + b * b) ** 1.5, 0.0)
+
+
+def _solid_angles(cross, h, w, n, conv):
+    """:func:`face_solid_angles` laid out into the image; empty cross cells 0."""
+    face_sa = face_solid_angles(n, _texels(cross, conv))
+    out = np.zeros((h, w))
+    ly, lx = np.meshgrid(np.arange(n, dtype=np.float64), np.arange(n, dtype=np.float64), indexing="ij")
+    for f in range(6):
+        x, y = _face_image_xy(cross, np.full(lx.shape, f), lx, ly, n)
+        out[np.rint(y).astype(int), np.rint(x).astype(int)] = face_sa
+    return out
+
+
+def _taps(cross, d, h, w, n, conv, filt):
+    """Bilinear within a face; a tap past the face edge continues the face plane onto the
+    face that direction lands on (seamless across cube edges)."""
+    cc = _texels(cross, conv)
+    face, a, b = cube_face_coords(d)
+    lx = face_texel_coord(a, n, cc)
+    ly = face_texel_coord(b, n, cc)
+    if filt == "nearest":
+        ix = np.floor(lx + 0.5)[..., None]
+        iy = np.floor(ly + 0.5)[..., None]
+        wt = np.ones(ix.shape)
+    else:
+        x0, y0 = np.floor(lx), np.floor(ly)
+        fx, fy = (lx - x0)[..., None], (ly - y0)[..., None]
+        ix = x0[..., None] + np.array([0.0, 1.0, 0.0, 1.0])
+        iy = y0[..., None] + np.array([0.0, 0.0, 1.0, 1.0])
+        wt = np.concatenate([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], axis=-1)
+    face = np.broadcast_to(face[..., None], ix.shape)
+    out = (ix < 0) | (ix > n - 1) | (iy < 0) | (iy > n - 1)
+    if out.any():
+        dd = cube_face_direction(face[out], face_plane_coord(ix[out], n, cc), face_plane_coord(iy[out], n, cc))
+        f2, a2, b2 = cube_face_coords(dd)
+        face = face.copy()
+        ix, iy = ix.copy(), iy.copy()
+        face[out] = f2
+        ix[out] = np.floor(face_texel_coord(a2, n, cc) + 0.5)
+        iy[out] = np.floor(face_texel_coord(b2, n, cc) + 0.5)
+    ix = np.clip(ix, 0, n - 1)
+    iy = np.clip(iy, 0, n - 1)
+    x, y = _face_image_xy(cross, face, ix, iy, n)
+    idx = np.rint(y).astype(np.intp) * w + np.rint(x).astype(np.intp)
+    return [idx[..., t] for t in range(idx.shape[-1])], [wt[..., t] for t in range(wt.shape[-1])]
+
+
+def _cube_format(cross: bool, **record) -> PanoramaFormat:
+    def on(f):
+        return lambda *args: f(cross, *args)
+    return PanoramaFormat(to_direction=on(_pixel_to_direction), from_direction=on(_direction_to_pixel),
+                          jacobian=on(_pixel_jacobian), solid_angles=on(_solid_angles), taps=on(_taps),
+                          sphere_pixels=lambda n: 6 * n * n, **record)
+
+
+CUBE = _cube_format(False, name="cube", conventions=CUBE_CONVENTIONS, label="cube", exr_envmap="cube", layout=Layout(
+    fits=lambda h, w: h == 6 * w, side=lambda h, w: w, size=lambda n: (6 * n, n),
+    problem="an OpenEXR cube map is 6 faces stacked vertically (H = 6·W), got {w}×{h} (W×H)"))
+CROSS = _cube_format(True, name="cross", implied=("texel",), aliases=("vcross", "cubecross", "cube_cross"),
+                     layout=Layout(fits=lambda h, w: not (w % 3 or h % 4 or w // 3 != h // 4),
+                                   side=lambda h, w: w // 3, size=lambda n: (4 * n, 3 * n),
+                                   problem="a vertical cube cross is 3N×4N (W×H), got {w}×{h}"))

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from iblkit.probe.panorama import SQUARE, PanoramaFormat, clamp_taps, grid_taps, normalised
+
 
 def mirrorball_direction(u, v):
     """Eq. 6.1–6.3: ball coordinates (u, v) ∈ unit disk → unit direction D, shape (…, 3).
@@ -57,6 +59,12 @@ def mirrorball_uv_to_pixel(u, v, n: int):
     x = (np.asarray(u) + 1.0) * (n / 2.0) - 0.5
     y = (1.0 - np.asarray(v)) * (n / 2.0) - 0.5
     return x, y
+
+
+def mirrorball_pixel_to_uv(x, y, n: int):
+    """Continuous pixel coordinates (x = column, y = row) of an n×n image → (u, v); inverse of
+    :func:`mirrorball_uv_to_pixel`."""
+    return (np.asarray(x, np.float64) + 0.5) * (2.0 / n) - 1.0, 1.0 - (np.asarray(y, np.float64) + 0.5) * (2.0 / n)
 
 
 def _quadrant_disk_area(x, y):
@@ -102,3 +110,67 @@ def mirrorball_directions(n: int) -> tuple[np.ndarray, np.ndarray]:
     inside = u * u + v * v < 1.0
     d = mirrorball_direction(np.where(inside, u, 0.0), np.where(inside, v, 0.0))
     return d, inside
+
+
+# --------------------------------------------------------------------------- square images holding the sphere in a disk
+# (the mirror ball here, the angular map in iblkit.probe.angular)
+
+def disk_pixel_to_direction(x, y, n, direction):
+    """Pixel coordinates → (directions, valid) through *direction(u, v)*; off the disk: −Z, invalid."""
+    u, v = mirrorball_pixel_to_uv(x, y, n)
+    valid = u * u + v * v < 1.0
+    d = direction(np.where(valid, u, 0.0), np.where(valid, v, 0.0))
+    d[~valid] = (0.0, 0.0, -1.0)
+    return d, valid
+
+
+_ON_DISK: dict = {}
+
+
+def texels_on_disk(n):
+    """(n, n) bool: texel centre inside the unit disk (cached)."""
+    m = _ON_DISK.get(n)
+    if m is None:
+        c = (np.arange(n) + 0.5) * (2.0 / n) - 1.0
+        m = (c[None, :] ** 2 + c[:, None] ** 2) < 1.0
+        if len(_ON_DISK) > 16:
+            _ON_DISK.clear()
+        _ON_DISK[n] = m
+    return m
+
+
+def disk_taps(x, y, n, filt):
+    """Lookup taps at pixel coordinates of an n×n disk image: clamped to the square, and bilinear
+    weights renormalised over the texels whose centre is on the disk (only those carry data)."""
+    idx, wts = grid_taps(x, y, n, filt, clamp_taps(n))
+    if filt == "nearest":
+        return idx, wts
+    ok = [texels_on_disk(n).ravel()[i] for i in idx]
+    tot = sum(wt * o for wt, o in zip(wts, ok))
+    good = tot > 0
+    inv = np.where(good, 1.0 / np.where(good, tot, 1.0), 1.0)
+    return idx, [np.where(good, wt * o * inv, wt) for wt, o in zip(wts, ok)]
+
+
+def _pixel_to_direction(x, y, h, w, n, conv):
+    return disk_pixel_to_direction(x, y, n, mirrorball_direction)
+
+
+def _direction_to_pixel(d, h, w, n, conv):
+    return mirrorball_uv_to_pixel(*mirrorball_uv(d), n)
+
+
+def _pixel_jacobian(x, y, h, w, n, conv):
+    """dΩ = 4 du dv on the disk: 16/N² sr per pixel²."""
+    u, v = mirrorball_pixel_to_uv(x, y, n)
+    return np.where(u * u + v * v <= 1.0, 16.0 / (n * n), 0.0)
+
+
+def _taps(d, h, w, n, conv, filt):
+    return disk_taps(*_direction_to_pixel(normalised(d), h, w, n, conv), n, filt)
+
+
+MIRRORBALL = PanoramaFormat(
+    name="mirrorball", layout=SQUARE, to_direction=_pixel_to_direction, from_direction=_direction_to_pixel,
+    jacobian=_pixel_jacobian, solid_angles=lambda h, w, n, conv: mirrorball_solid_angles(n), taps=_taps,
+    sphere_pixels=lambda n: np.pi / 4 * n * n, aliases=("mirror_ball", "mirror-ball", "ball", "sphere"))

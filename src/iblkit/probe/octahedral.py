@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from iblkit.probe.panorama import SQUARE, PanoramaFormat, grid_taps, normalised
+
 
 def equal_area_square_to_sphere(px, py):
     """pbrt-v4 ``EqualAreaSquareToSphere``: p ∈ [0, 1]² → unit vector in pbrt's light frame (…, 3)."""
@@ -67,3 +69,46 @@ def iblkit_to_pbrt(d):
     """iblkit direction (…, 3) → pbrt light-frame vector (x, −z, y)."""
     d = np.asarray(d, dtype=np.float64)
     return np.stack([d[..., 0], -d[..., 2], d[..., 1]], axis=-1)
+
+
+# --------------------------------------------------------------------------- the octahedral format
+
+def _pixel_to_direction(x, y, h, w, n, conv):
+    px = np.clip((x + 0.5) / n, 0.0, 1.0)
+    py = np.clip((y + 0.5) / n, 0.0, 1.0)
+    return pbrt_to_iblkit(equal_area_square_to_sphere(px, py)), np.ones(x.shape, bool)
+
+
+def _direction_to_pixel(d, h, w, n, conv):
+    px, py = equal_area_sphere_to_square(iblkit_to_pbrt(d))
+    return px * n - 0.5, py * n - 0.5
+
+
+def _pixel_jacobian(x, y, h, w, n, conv):
+    """Equal-area: 4π/N² sr per pixel² on the square."""
+    inside = (x >= -0.5) & (x <= n - 0.5) & (y >= -0.5) & (y <= n - 0.5)
+    return np.where(inside, 4.0 * np.pi / (n * n), 0.0)
+
+
+def _fold(n):
+    """Across an edge of the square the map continues mirrored (the octahedron's fold)."""
+    def fold(ix, iy):
+        side = (ix < 0) | (ix >= n)
+        ix = np.where(ix < 0, -1 - ix, np.where(ix >= n, 2 * n - 1 - ix, ix))
+        iy = np.where(side, n - 1 - iy, iy)
+        tb = (iy < 0) | (iy >= n)
+        iy = np.where(iy < 0, -1 - iy, np.where(iy >= n, 2 * n - 1 - iy, iy))
+        ix = np.where(tb, n - 1 - ix, ix)
+        return np.clip(ix, 0, n - 1), np.clip(iy, 0, n - 1)
+    return fold
+
+
+def _taps(d, h, w, n, conv, filt):
+    return grid_taps(*_direction_to_pixel(normalised(d), h, w, n, conv), w, filt, _fold(n))
+
+
+OCTAHEDRAL = PanoramaFormat(
+    name="octahedral", layout=SQUARE, to_direction=_pixel_to_direction, from_direction=_direction_to_pixel,
+    jacobian=_pixel_jacobian, solid_angles=lambda h, w, n, conv: np.full((h, w), 4.0 * np.pi / (n * n)),
+    taps=_taps, sphere_pixels=lambda n: n * n, implied=("pbrt",),
+    aliases=("equal_area", "equalarea", "octahedral_equal_area"))
