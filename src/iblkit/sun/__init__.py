@@ -17,8 +17,8 @@ from iblkit.sun.model import (SUN_DIAMETER_DEG, sun_diffuse_sphere, sun_disk_sam
                               sun_solid_angle, sun_unit_radiance, sun_unit_radiance_chapter)
 from iblkit.sun.outputs import load_sun_json, rotate_sun, rotation_matrix, sun_rad_text, write_sun_outputs
 from iblkit.sun.paint import sun_disk_coverage, sun_probe_image
-from iblkit.sun.recover import (SUN_JSON_KEYS, SunResult, calibrate_sun_inputs, recover_sun,
-                                recover_sun_from_shoot, truth_check)
+from iblkit.sun.result import SUN_JSON_KEYS, SunResult, truth_check
+from iblkit.sun.recover import calibrate_sun_inputs, recover_sun, recover_sun_from_shoot
 from iblkit.sun.solve import (Verification, alpha_region_mean, alpha_weighted_least_squares, shading_direction,
                               sun_fit_pixels, verify_sun)
 

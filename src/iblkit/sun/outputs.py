@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from iblkit.errors import IblkitError
-from iblkit.sun.recover import SUN_JSON_KEYS, SunResult
+from iblkit.sun.result import SUN_JSON_KEYS, SunResult
 
 
 def rotation_matrix(spec) -> np.ndarray:

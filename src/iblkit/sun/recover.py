@@ -11,30 +11,27 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 
+from iblkit.capture import assemble_shoot
 from iblkit.errors import IblkitError
-from iblkit.io.jsonio import to_jsonable
-from iblkit.sun.detect import (angle_between_deg, detect_sun, disk_footprint_mask,
-                               saturated_plateau, saturated_regions, solar_direction)
+from iblkit.sun.detect import (SunDetection, angle_between_deg, detect_sun, disk_footprint_mask, saturated_regions,
+                               solar_direction)
 from iblkit.sun.fill import harmonic_fill
-from iblkit.sun.irradiance import diffuse_sphere_from_probe, diffuse_sphere_normals, mirrorball_pixel_directions
-from iblkit.sun.model import (SUN_DIAMETER_DEG, sun_diffuse_sphere, sun_radiance, sun_unit_radiance,
-                              sun_unit_radiance_chapter)
+from iblkit.sun.inputs import Spheres, checked_spheres, unit_direction
+from iblkit.sun.model import SUN_DIAMETER_DEG, sun_diffuse_sphere, sun_radiance, sun_unit_radiance
 from iblkit.sun.paint import sun_probe_image
+from iblkit.sun.result import SunResult, truth_check
 from iblkit.sun.solve import (alpha_region_mean, alpha_weighted_least_squares, shading_direction,
                               sun_fit_pixels, verify_sun)
 
 #: Verification RMS (relative to the mean, per pixel) above which the result is flagged: the chapter
 #: reaches < 2 %; sensor noise of a well-exposed sphere adds about 1 %.
 VERIFY_RMS_WARN = 0.05
-
-#: Keys of sun.json, in order (the renderer, compositor and demo read them).
-SUN_JSON_KEYS = ("direction", "diameter_deg", "radiance", "alpha", "unit_radiance", "rms_error", "method")
 
 
 def calibrate_sun_inputs(probe, gray, mirror_reflectivity, gray_reflectance, lens_ratio):
@@ -56,125 +53,24 @@ def calibrate_sun_inputs(probe, gray, mirror_reflectivity, gray_reflectance, len
 
 
 @dataclass
-class SunResult:
-    """What :func:`recover_sun` found. Directions (3,) unit vectors, RGB values (3,)."""
-    found: bool
-    direction: np.ndarray | None
-    diameter_deg: float
-    radiance: np.ndarray                   # α · unit_radiance, the disk's full radiance
-    alpha: np.ndarray                      # the multiplier of the unit sun (α_wls or α_region_mean)
-    unit_radiance: float                   # 1/sin²(a)
-    rms_error: float | None                # verification: RMS(rendered − real)/mean, per pixel
-    method: str                            # how direction and α were obtained, in words
-    rms_error_block: float | None = None   # the same on 4×4-pixel block means
-    rms_error_per_channel: np.ndarray | None = None
-    verification_bias: np.ndarray | None = None
-    alpha_wls: np.ndarray | None = None
-    residual_wls: np.ndarray | None = None          # weighted RMS residual / mean(D_complete), per channel
-    alpha_region_mean: np.ndarray | None = None
-    residual_region_mean: np.ndarray | None = None  # RMS residual / mean(D_complete) over the region
-    direction_source: str | None = None             # "detected", "given", "solar" or None
-    direction_centroid: np.ndarray | None = None    # the chapter's centroid estimate
-    direction_footprint: np.ndarray | None = None   # disk-footprint fit of the saturated region
-    direction_shading: np.ndarray | None = None     # what the gray sphere's shading says
-    detection: dict | None = None                   # regions considered and which was chosen
-    solar: dict | None = None                       # solar-position cross-check
-    fit_pixels: int = 0
-    region_pixels: int = 0
-    notes: list = field(default_factory=list)
-    warnings: list = field(default_factory=list)    # signs that the result is wrong (the CLI prints them)
-    truth_check: dict | None = None                 # set by recover_sun_from_shoot when truth is known
-    rotation: np.ndarray | None = None              # probe → world, if applied
-    # images (not in sun.json)
-    probe_nosun: np.ndarray | None = field(default=None, repr=False)
-    probe_complete: np.ndarray | None = field(default=None, repr=False)
-    d_incomplete: np.ndarray | None = field(default=None, repr=False)
-    d_sun: np.ndarray | None = field(default=None, repr=False)
-    d_complete: np.ndarray | None = field(default=None, repr=False)
-    rendered: np.ndarray | None = field(default=None, repr=False)
-    verify_mask: np.ndarray | None = field(default=None, repr=False)
-
-    def sun_json(self) -> dict:
-        """The content of sun.json (exact keys :data:`SUN_JSON_KEYS`, plus ``solar`` when known)."""
-        doc = {
-            "direction": None if self.direction is None else [float(x) for x in self.direction],
-            "diameter_deg": float(self.diameter_deg),
-            "radiance": [float(x) for x in self.radiance],
-            "alpha": [float(x) for x in self.alpha],
-            "unit_radiance": float(self.unit_radiance),
-            "rms_error": None if self.rms_error is None else float(self.rms_error),
-            "method": self.method,
-        }
-        if self.solar is not None:
-            doc["solar"] = to_jsonable(self.solar)
-        if self.rotation is not None:
-            # directions already in a world frame (--rotate): readers that rotate the probe frame into
-            # the world must not rotate these again (probe-frame direction = rotationᵀ · direction)
-            doc["frame"] = "world"
-            doc["rotation"] = np.asarray(self.rotation, dtype=np.float64).tolist()
-        return doc
-
-    def report(self) -> dict:
-        """Everything measured, JSON-ready (sun_report.json and ``iblkit sun --json``)."""
-        doc = self.sun_json()
-        doc.update({
-            "found": self.found,
-            "unit_radiance_chapter": sun_unit_radiance_chapter(self.diameter_deg),
-            "frame": "probe" if self.rotation is None else "world (probe rotated by 'rotation')",
-            "rotation": None if self.rotation is None else self.rotation.tolist(),
-            "direction_source": self.direction_source,
-            "direction_centroid": _list(self.direction_centroid),
-            "direction_footprint": _list(self.direction_footprint),
-            "direction_shading": _list(self.direction_shading),
-            "alpha_wls": _list(self.alpha_wls), "residual_wls": _list(self.residual_wls),
-            "alpha_region_mean": _list(self.alpha_region_mean),
-            "residual_region_mean": _list(self.residual_region_mean),
-            "rms_error_block4": self.rms_error_block,
-            "rms_error_per_channel": _list(self.rms_error_per_channel),
-            "verification_bias": _list(self.verification_bias),
-            "fit_pixels": self.fit_pixels, "region_pixels": self.region_pixels,
-            "detection": to_jsonable(self.detection), "notes": list(self.notes),
-            "warnings": list(self.warnings),
-            "truth_check": to_jsonable(self.truth_check),
-        })
-        return doc
+class _SunDirection:
+    """Step 1's answer: the direction used, where it came from, and what the other sources say."""
+    det: SunDetection                   # the saturated regions' disk-footprint detection
+    detection: dict                     # regions considered and which was chosen (SunResult.detection)
+    solar: np.ndarray | None            # the solar position's direction
+    solar_info: dict | None
+    s: np.ndarray | None = None         # the direction used
+    source: str | None = None           # "detected", "given", "solar" or None
+    centroid: np.ndarray | None = None  # the chapter's centroid estimate (detected only)
+    footprint: np.ndarray | None = None  # the footprint fit (detected only)
 
 
-def _list(v):
-    return None if v is None else [float(x) for x in np.asarray(v).ravel()]
+def _least_squares_weights(d_complete):
+    """1 / D_complete (relative errors count alike), floored far below the sphere's brightest pixel."""
+    return 1.0 / np.maximum(d_complete, 1e-30 + 1e-6 * float(np.nanmax(d_complete)))
 
 
-
-
-def _check_square(img, what: str, path=None) -> np.ndarray:
-    a = np.asarray(img)
-    if a.ndim != 3 or a.shape[0] != a.shape[1] or a.shape[2] < 3 or a.shape[0] < 8:
-        raise IblkitError(f"{what} must be a square RGB image with the sphere as its inscribed circle, "
-                          f"got shape {a.shape}", path=path,
-                          hint="crop the image to the sphere's bounding square (same framing as the probe)")
-    return a
-
-
-def _check_mask(mask, shape, what: str) -> np.ndarray:
-    m = np.asarray(mask, dtype=bool)
-    if m.ndim == 3:
-        m = m.any(axis=-1)
-    if m.shape != tuple(shape):
-        raise IblkitError(f"{what} has shape {m.shape}, its image {tuple(shape)}", path=what,
-                          hint="the mask must come from the same assembly as the image")
-    return m
-
-
-def _unit(v, what="direction") -> np.ndarray:
-    d = np.asarray(v, dtype=np.float64).reshape(-1)
-    if d.size != 3 or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
-        raise IblkitError(f"{what} must be three finite numbers, not all zero, got {d.tolist()}",
-                          path=what, hint="e.g. --direction 0.748,0.199,0.633")
-    return d / np.linalg.norm(d)
-
-
-def _choose_by_gray_sphere(det, never_recorded, probe, on_ball, gray, verify_mask, normals, diameter_deg,
-                           integration_size, *, max_candidates: int = 6, accept: float = 0.5):
+def _choose_by_gray_sphere(det: SunDetection, sp: Spheres, *, max_candidates: int = 6, accept: float = 0.5):
     """Among saturated regions that a disk of ``diameter_deg`` could all have made (a small glint can
     have the sun's footprint exactly), pick the one whose sun best explains the gray sphere.
 
@@ -187,23 +83,21 @@ def _choose_by_gray_sphere(det, never_recorded, probe, on_ball, gray, verify_mas
     cands = sorted(cands, key=lambda r: (r["relative_mismatch"], -r["pixels"]))[:max_candidates]
     if len(cands) < 2:
         return det
-    p_all = harmonic_fill(probe, never_recorded, valid=on_ball)
-    d_inc = diffuse_sphere_from_probe(p_all, gray.shape[0], integration_size=integration_size, valid=on_ball)
-    d_complete = gray.astype(np.float64)
+    d_inc = sp.diffuse(harmonic_fill(sp.probe, sp.never_recorded, valid=sp.on_ball))
+    d_complete = sp.d_complete()
     d_diff = d_complete - d_inc
-    weights = 1.0 / np.maximum(d_complete, 1e-30 + 1e-6 * float(np.nanmax(d_complete)))
+    weights = _least_squares_weights(d_complete)
     scored = []
     for r in cands:
-        dk = det if r["label"] == det.region_label else detect_sun(det.labels == r["label"], diameter_deg)
+        dk = det if r["label"] == det.region_label else detect_sun(det.labels == r["label"], sp.diameter_deg)
         if not dk.found:
             continue
-        ds = sun_diffuse_sphere(normals, dk.direction, diameter_deg)
-        fit = sun_fit_pixels(ds, d_complete, verify_mask)
+        ds, fit = _sun_sphere(sp, dk.direction)
         if fit.sum() < 64:
             r["gray_sphere_rms"] = None
             continue
         alpha, _ = alpha_weighted_least_squares(ds, d_diff, np.broadcast_to(weights, d_diff.shape), fit)
-        rms = verify_sun(d_inc, ds, np.maximum(alpha, 0.0), d_complete, verify_mask).rms
+        rms = verify_sun(d_inc, ds, np.maximum(alpha, 0.0), d_complete, sp.verify_mask).rms
         r["gray_sphere_rms"] = round(float(rms), 5)
         scored.append((rms, r, dk))
     if not scored:
@@ -213,7 +107,7 @@ def _choose_by_gray_sphere(det, never_recorded, probe, on_ball, gray, verify_mas
         return det
     for r in det.regions:
         r["chosen"] = r is best
-    reason = (f"{len(cands)} saturated regions fit a {diameter_deg}° disk; region at (row, col) "
+    reason = (f"{len(cands)} saturated regions fit a {sp.diameter_deg}° disk; region at (row, col) "
               f"({best['pixel_rc'][0]:.2f}, {best['pixel_rc'][1]:.2f}) chosen: its sun explains the gray sphere "
               f"best (RMS {100 * rms:.2f} %, the footprint's first choice "
               f"{100 * next(t[0] for t in scored if t[2] is det):.2f} %)" if any(t[2] is det for t in scored)
@@ -222,12 +116,195 @@ def _choose_by_gray_sphere(det, never_recorded, probe, on_ball, gray, verify_mas
     return dataclasses.replace(dk, labels=labels, region_label=best["label"], regions=det.regions, reason=reason)
 
 
+def _solar_position(solar):
+    """(direction, info) of the sun at the shoot's time and place (NREL SPA), or (None, None)."""
+    if solar is None:
+        return None, None
+    try:
+        s_solar, info = solar_direction(solar["time"], float(solar["latitude"]), float(solar["longitude"]),
+                                        float(solar.get("north_yaw_deg", 0.0)))
+    except (KeyError, ValueError, TypeError) as e:
+        raise IblkitError(f"cannot compute the solar position: {e}", path="solar",
+                          hint="give --time ISO8601 --lat DEG --lon DEG [--north-yaw DEG]") from None
+    return s_solar, dict(info, direction=[float(x) for x in s_solar])
+
+
+def _detect_direction(sp: Spheres, direction, solar, notes) -> _SunDirection:
+    """Step 1, the sun's direction: a given one, else the disk fit of the saturated region (the gray
+    sphere choosing among regions that fit equally), else the solar position; each cross-checked."""
+    det = detect_sun(sp.never_recorded, sp.diameter_deg)
+    if direction is None and det.found:
+        det = _choose_by_gray_sphere(det, sp)
+    s_solar, solar_info = _solar_position(solar)
+    found = _SunDirection(det=det, detection={"reason": det.reason, "regions": det.regions}, solar=s_solar,
+                          solar_info=solar_info)
+    if direction is not None:
+        found.s, found.source = unit_direction(direction), "given"
+    elif det.found:
+        found.s, found.source = det.direction, "detected"
+        found.centroid, found.footprint = det.centroid_direction, det.direction
+    elif s_solar is not None:
+        found.s, found.source = s_solar, "solar"
+        notes.append("no sun region detected; using the solar position")
+    if found.s is not None and s_solar is not None and found.source != "solar":
+        solar_info["angle_to_used_direction_deg"] = angle_between_deg(found.s, s_solar)
+    if found.source == "detected" and s_solar is not None:
+        solar_info["angle_to_detected_deg"] = angle_between_deg(det.direction, s_solar)
+    return found
+
+
+def _direction_warnings(found: _SunDirection, diameter_deg) -> list[str]:
+    """Signs that the direction used is wrong: far from the solar position or from the saturated region."""
+    warn: list[str] = []
+    info = found.solar_info
+    if info is not None and info.get("angle_to_used_direction_deg", 0.0) > 5.0:
+        warn.append(f"the solar position (time, place, north yaw) is {info['angle_to_used_direction_deg']:.1f}° "
+                    f"from the {found.source} sun direction: check the time zone, the coordinates and --north-yaw")
+    if found.source in ("given", "solar") and found.det.found:
+        off = angle_between_deg(found.s, found.det.direction)
+        found.detection["angle_to_used_direction_deg"] = off
+        if off > max(1.0, 2.0 * float(diameter_deg)):
+            warn.append(f"the {found.source} sun direction is {off:.2f}° from the saturated region the probe "
+                        f"shows ({found.det.reason}); the probe's frame or the direction may be wrong")
+    return warn
+
+
+def _sunless_result(sp: Spheres, found: _SunDirection, unit: float, notes) -> SunResult:
+    """No sun anywhere (overcast): the probe unchanged, verified as it is against the gray sphere."""
+    m, zero = sp.m, np.zeros(3)
+    d_complete, d_inc = sp.d_complete(), sp.diffuse(sp.probe)
+    ver = verify_sun(d_inc, np.zeros((m, m)), zero, d_complete, sp.verify_mask)
+    return SunResult(found=False, direction=None, diameter_deg=float(sp.diameter_deg), radiance=zero,
+                     alpha=zero, unit_radiance=unit, rms_error=ver.rms,
+                     method=f"no sun found ({found.det.reason}); probe unchanged",
+                     rms_error_block=ver.rms_block, rms_error_per_channel=ver.rms_per_channel,
+                     verification_bias=ver.mean_bias, detection=found.detection, solar=found.solar_info,
+                     notes=notes, probe_nosun=sp.probe, probe_complete=sp.probe.copy(), d_incomplete=d_inc,
+                     d_sun=np.zeros((m, m)), d_complete=d_complete, rendered=ver.rendered,
+                     verify_mask=sp.verify_mask)
+
+
+def _remove_sun(sp: Spheres, found: _SunDirection, notes):
+    """Step 2, P_nosun: every pixel the disk touches (one ring more, as the refined centre may move by a
+    fraction of a pixel, and any never-recorded region joined to them) filled from its surroundings.
+
+    Returns (the filled pixels (N, N) bool, P_nosun (N, N, 3)).
+    """
+    n, never = sp.n, sp.never_recorded
+    labels, _ = saturated_regions(never)
+    region = found.det.region_mask() if found.source == "detected" else np.zeros((n, n), bool)
+    ring = np.ones((3, 3), bool)
+    fp = ndimage.binary_dilation(disk_footprint_mask(found.s, sp.diameter_deg, n) | region,
+                                 structure=ring) & sp.on_ball
+    touching = np.unique(labels[ndimage.binary_dilation(fp, structure=ring) & never])
+    fill = fp | np.isin(labels, touching[touching > 0])
+    p_nosun = harmonic_fill(sp.probe, fill, valid=sp.on_ball)
+    other = never & ~fill
+    if other.any():
+        notes.append(f"{int(other.sum())} other never-recorded probe pixels kept at their clipped values "
+                     "(a lower bound)")
+    return fill, p_nosun
+
+
+def _sun_sphere(sp: Spheres, s):
+    """D_sun of the unit sun in direction *s* and the gray-sphere pixels it lights well enough to fit."""
+    d_sun = sun_diffuse_sphere(sp.normals, s, sp.diameter_deg)
+    return d_sun, sun_fit_pixels(d_sun, sp.d_complete(), sp.verify_mask)
+
+
+def _refine_by_shading(sp: Spheres, found: _SunDirection, fit, d_diff, weights, min_fit, notes):
+    """The direction the gray sphere's shading points to (None where too few pixels are clear
+    of the disk's penumbra), and the direction to use: the shading's where it lies within 3 standard
+    deviations of the footprint fit's posterior (at least half a probe pixel), else the fit's."""
+    s = found.s
+    clear = fit & (np.einsum("ijk,k->ij", sp.normals, s) >= math.sin(math.radians(sp.diameter_deg) / 2.0) + 0.1)
+    if clear.sum() < min_fit:
+        return None, s
+    s_shading, _ = shading_direction(sp.normals, d_diff, weights, clear)
+    gate = max(3.0 * found.det.fit.uncertainty_deg, 0.5 * math.degrees(4.0 / sp.n))
+    off = angle_between_deg(s_shading, s)
+    if not off <= gate:
+        notes.append(f"the gray sphere's shading points {off:.3f}° from the saturated region's fit, "
+                     f"more than its uncertainty allows ({gate:.3f}°): kept the fit")
+        return s_shading, s
+    notes.append(f"direction refined by the gray sphere's shading: moved {angle_between_deg(s_shading, s):.3f}° "
+                 f"from the footprint fit, {angle_between_deg(s_shading, found.det.centroid_direction):.3f}° "
+                 "from the centroid")
+    return s_shading, s_shading
+
+
+def _fit_sun_disk(sp: Spheres, found: _SunDirection, d_diff, weights, min_fit, refine: bool, notes):
+    """Step 3, the unit sun on the gray sphere: D_sun and the pixels it lights, for the direction found
+    or, where *refine*, the one the sphere's shading gives (:func:`_refine_by_shading`).
+
+    Returns (direction, the shading's direction or None, D_sun (M, M), fit pixels (M, M) bool).
+    """
+    d_sun, fit = _sun_sphere(sp, found.s)
+    if fit.sum() < min_fit:
+        raise IblkitError(f"the sun direction {np.round(found.s, 4).tolist()} ({found.source}) lights only "
+                          f"{int(fit.sum())} well-exposed pixels of the camera-visible half of the gray sphere "
+                          f"(need {min_fit})", path="direction", exit_code=2,
+                          hint="the sun must be on the camera's side of the gray sphere (D_z > −0.5 or so); "
+                               "check the direction's frame, or the probe's north yaw")
+    if not (found.source == "detected" and refine and found.det.fit is not None):
+        return found.s, None, d_sun, fit
+    s_shading, s = _refine_by_shading(sp, found, fit, d_diff, weights, min_fit, notes)
+    if s is not found.s:
+        d_sun, fit = _sun_sphere(sp, s)
+        if found.solar_info is not None:
+            found.solar_info["angle_to_used_direction_deg"] = angle_between_deg(s, found.solar)
+    return s, s_shading, d_sun, fit
+
+
+def _solve_alpha(d_sun, d_diff, weights, fit, min_fit, alpha_method, source):
+    """Step 4, α of α·D_sun = D_complete − D_incomplete: by weighted least squares over the fit pixels,
+    and by the chapter's region mean over the pixels the sun lights at least half (else all fit pixels).
+
+    Returns (α used, α_wls, residual_wls, α_region_mean, residual_region_mean, region pixels).
+    """
+    alpha_w, res_w = alpha_weighted_least_squares(d_sun, d_diff, np.broadcast_to(weights, d_diff.shape), fit)
+    region_px = fit & (d_sun >= 0.5)
+    if region_px.sum() < min_fit:
+        region_px = fit
+    alpha_r, res_r = alpha_region_mean(d_sun, d_diff, region_px)
+    alpha = alpha_w if alpha_method == "wls" else alpha_r
+    if np.any(alpha <= 0):
+        # a negative sun is no result: the gray sphere contradicts the probe (framing, calibration, frame)
+        raise IblkitError(f"the solved sun intensity alpha {np.format_float_scientific(alpha[0], 3)}, "
+                          f"{np.format_float_scientific(alpha[1], 3)}, {np.format_float_scientific(alpha[2], 3)} "
+                          f"is not positive in every channel: the gray sphere is not brighter where the "
+                          f"{source} sun lights it than the incomplete probe explains", path="gray sphere",
+                          exit_code=3,
+                          hint="check that the gray sphere is framed like the probe (same inscribed circle), the "
+                               "calibration (--reflectance, --mirror-reflectivity, --lens-ratio) and the direction")
+    return alpha, alpha_w, res_w, alpha_r, res_r, region_px
+
+
+def _method(source, refined: bool, alpha_method) -> str:
+    how_dir = {"given": "direction given",
+               "solar": "direction from the solar position (NREL SPA)",
+               "detected": "direction from the disk footprint of the saturated region"}[source]
+    if refined:
+        how_dir += ", refined by the gray sphere's shading"
+    how_alpha = ("alpha by weighted least squares over the sun-lit gray-sphere pixels" if alpha_method == "wls"
+                 else "alpha by the chapter's region-mean method")
+    return f"{how_dir}; {how_alpha}"
+
+
 def recover_sun(probe: np.ndarray, never_recorded: np.ndarray | None, gray: np.ndarray,
                 gray_never_recorded: np.ndarray | None = None, *, diameter_deg: float = SUN_DIAMETER_DEG,
                 direction=None, solar: dict | None = None, alpha_method: str = "wls",
                 integration_size: int | None = 128, refine_direction: bool = True,
                 require_sun: bool = False) -> SunResult:
     """§6.2.1: find the sun, solve its colour and intensity from the gray sphere, verify, build the probes.
+
+    The chapter's steps, each a function here: detect the sun's direction (the disk fit of the saturated
+    region, :func:`_detect_direction`); fill its pixels to get P_nosun and light a white sphere with it,
+    D_incomplete (:func:`_remove_sun`); fit the disk: D_sun of the unit sun and the gray-sphere pixels it
+    lights, its direction refined by the sphere's shading (:func:`_fit_sun_disk`); α by least
+    squares from α·D_sun = D_complete − D_incomplete (:func:`_solve_alpha`); verify the RMS of
+    D_incomplete + α·D_sun against D_complete (Fig. 6.18, :func:`iblkit.sun.solve.verify_sun`); and the
+    complete probe P_complete = P_nosun + α·P_sun.
 
     Parameters
     ----------
@@ -249,234 +326,45 @@ def recover_sun(probe: np.ndarray, never_recorded: np.ndarray | None, gray: np.n
 
     Returns a :class:`SunResult`; images in it are float32 in the probe's / gray sphere's grids.
     """
-    probe = _check_square(probe, "probe").astype(np.float32)[..., :3]
-    gray = _check_square(gray, "gray sphere").astype(np.float32)[..., :3]
-    n, m = probe.shape[0], gray.shape[0]
-    if alpha_method not in ("wls", "region_mean"):
-        raise IblkitError(f"unknown alpha method {alpha_method!r}", path="alpha_method",
-                          hint="use 'wls' or 'region_mean'")
-    if not (0.0 < float(diameter_deg) < 30.0):
-        raise IblkitError(f"sun diameter {diameter_deg}° is not plausible", path="diameter_deg",
-                          hint="the real sun is 0.53°; give the disk's full angular diameter in degrees")
     notes: list[str] = []
-    if never_recorded is None:
-        never_recorded = saturated_plateau(probe)
-        notes.append(f"no never-recorded mask given: {int(never_recorded.sum())} clipped plateau pixels found")
-    never_recorded = _check_mask(never_recorded, (n, n), "never_recorded mask")
-    gray_rec = None if gray_never_recorded is None else ~_check_mask(gray_never_recorded, (m, m),
-                                                                     "gray never_recorded mask")
-    _, ball_sa = mirrorball_pixel_directions(n)
-    on_ball = ball_sa > 0
-    never_recorded = never_recorded & on_ball
-
-    normals, gcov = diffuse_sphere_normals(m)
-    interior = gcov >= 1.0
-    verify_mask = interior & np.all(np.isfinite(gray), axis=-1)
-    if gray_rec is not None:
-        verify_mask &= gray_rec
-    if verify_mask.sum() < 0.25 * interior.sum():
-        raise IblkitError("the gray sphere image has too few recorded pixels inside its silhouette "
-                          f"({int(verify_mask.sum())} of {int(interior.sum())})", path="gray sphere",
-                          hint="check that the gray-sphere image is exposed and framed like the probe")
-    lum_img = gray.mean(axis=-1)
-    lum = lum_img[verify_mask]
-    if not np.any(lum > 0):
-        raise IblkitError("the gray sphere image is black inside its silhouette", path="gray sphere",
-                          hint="check the file and its exposure")
-    # the rim of a sphere that fills the frame is lit on most sides (sky, ground bounce); a rim black
-    # nearly all round means the sphere is smaller than the inscribed circle (not framed as the probe)
-    uu = (np.arange(m) + 0.5) * 2.0 / m - 1.0
-    r2 = uu[None, :] ** 2 + uu[:, None] ** 2
-    rim = verify_mask & (r2 > 0.85 ** 2) & (r2 < 0.97 ** 2)
-    dark = float(np.mean(lum_img[rim] <= 1e-3 * np.median(lum[lum > 0]))) if rim.any() else 0.0
-    if dark > 0.75:
-        raise IblkitError(f"{100 * dark:.0f} % of the gray sphere's rim is black: the image is not "
-                          "framed like the probe", path="gray sphere",
-                          hint="crop the gray-sphere image to the sphere's bounding square (silhouette = "
-                               "inscribed circle)")
+    sp = checked_spheres(probe, never_recorded, gray, gray_never_recorded, diameter_deg, alpha_method,
+                          integration_size, notes)
     unit = sun_unit_radiance(diameter_deg)
-
-    # --- direction ------------------------------------------------------------------------------
-    det = detect_sun(never_recorded, diameter_deg)
-    if direction is None and det.found:
-        det = _choose_by_gray_sphere(det, never_recorded, probe, on_ball, gray, verify_mask, normals,
-                                     diameter_deg, integration_size)
-    detection = {"reason": det.reason, "regions": det.regions}
-    s_solar, solar_info = (None, None)
-    if solar is not None:
-        try:
-            s_solar, solar_info = solar_direction(solar["time"], float(solar["latitude"]),
-                                                  float(solar["longitude"]),
-                                                  float(solar.get("north_yaw_deg", 0.0)))
-        except (KeyError, ValueError, TypeError) as e:
-            raise IblkitError(f"cannot compute the solar position: {e}", path="solar",
-                              hint="give --time ISO8601 --lat DEG --lon DEG [--north-yaw DEG]") from None
-        solar_info = dict(solar_info, direction=[float(x) for x in s_solar])
-    source, s, s_centroid, s_footprint = None, None, None, None
-    if direction is not None:
-        s, source = _unit(direction), "given"
-    elif det.found:
-        s, source = det.direction, "detected"
-        s_centroid, s_footprint = det.centroid_direction, det.direction
-    elif s_solar is not None:
-        s, source = s_solar, "solar"
-        notes.append("no sun region detected; using the solar position")
-    if s is not None and s_solar is not None and source != "solar":
-        solar_info["angle_to_used_direction_deg"] = angle_between_deg(s, s_solar)
-    if source == "detected" and s_solar is not None:
-        solar_info["angle_to_detected_deg"] = angle_between_deg(det.direction, s_solar)
-    warn: list[str] = []
-    if solar_info is not None and solar_info.get("angle_to_used_direction_deg", 0.0) > 5.0:
-        warn.append(f"the solar position (time, place, north yaw) is {solar_info['angle_to_used_direction_deg']:.1f}° "
-                    f"from the {source} sun direction: check the time zone, the coordinates and --north-yaw")
-    if source in ("given", "solar") and det.found:
-        off = angle_between_deg(s, det.direction)
-        detection["angle_to_used_direction_deg"] = off
-        if off > max(1.0, 2.0 * float(diameter_deg)):
-            warn.append(f"the {source} sun direction is {off:.2f}° from the saturated region the probe shows "
-                        f"({det.reason}); the probe's frame or the direction may be wrong")
-
-    d_complete = gray.astype(np.float64)
-    if s is None:
+    found = _detect_direction(sp, direction, solar, notes)
+    warn = _direction_warnings(found, diameter_deg)
+    if found.s is None:
         if require_sun:
-            raise IblkitError(f"no sun found: {det.reason}", path="probe", exit_code=3,
+            raise IblkitError(f"no sun found: {found.det.reason}", path="probe", exit_code=3,
                               hint="give --direction x,y,z or --time/--lat/--lon, or drop --require-sun")
-        d_inc = diffuse_sphere_from_probe(probe, m, integration_size=integration_size, valid=on_ball)
-        zero = np.zeros(3)
-        ver = verify_sun(d_inc, np.zeros((m, m)), zero, d_complete, verify_mask)
-        return SunResult(found=False, direction=None, diameter_deg=float(diameter_deg), radiance=zero,
-                         alpha=zero, unit_radiance=unit, rms_error=ver.rms,
-                         method=f"no sun found ({det.reason}); probe unchanged",
-                         rms_error_block=ver.rms_block, rms_error_per_channel=ver.rms_per_channel,
-                         verification_bias=ver.mean_bias, detection=detection, solar=solar_info,
-                         notes=notes, probe_nosun=probe, probe_complete=probe.copy(), d_incomplete=d_inc,
-                         d_sun=np.zeros((m, m)), d_complete=d_complete, rendered=ver.rendered,
-                         verify_mask=verify_mask)
+        return _sunless_result(sp, found, unit, notes)
 
-    # --- P_nosun: the sun's pixels filled from their surroundings ---------------------------------
-    labels, _ = saturated_regions(never_recorded)
-    region = det.region_mask() if source == "detected" else np.zeros((n, n), bool)
-
-    def sun_pixels(sd):
-        # every pixel the disk touches, one more ring (the refined centre may move by a fraction of a
-        # pixel), and any never-recorded region joined to them
-        fp = ndimage.binary_dilation(disk_footprint_mask(sd, diameter_deg, n) | region,
-                                     structure=np.ones((3, 3), bool)) & on_ball
-        near = ndimage.binary_dilation(fp, structure=np.ones((3, 3), bool))
-        touching = np.unique(labels[near & never_recorded])
-        return fp | np.isin(labels, touching[touching > 0])
-
-    fill = sun_pixels(s)
-    p_nosun = harmonic_fill(probe, fill, valid=on_ball)
-    other = never_recorded & ~fill
-    if other.any():
-        notes.append(f"{int(other.sum())} other never-recorded probe pixels kept at their clipped values "
-                     "(a lower bound)")
-    d_inc = diffuse_sphere_from_probe(p_nosun, m, integration_size=integration_size, valid=on_ball)
+    fill, p_nosun = _remove_sun(sp, found, notes)
+    d_complete = sp.d_complete()
+    d_inc = sp.diffuse(p_nosun)
     d_diff = d_complete - d_inc
-    weights = 1.0 / np.maximum(d_complete, 1e-30 + 1e-6 * float(np.nanmax(d_complete)))
-
-    a = math.radians(diameter_deg) / 2.0
-    min_fit = max(64, int(0.005 * interior.sum()))
-
-    def fit_mask_for(sd):
-        ds = sun_diffuse_sphere(normals, sd, diameter_deg)
-        return ds, sun_fit_pixels(ds, d_complete, verify_mask)
-
-    d_sun, fit = fit_mask_for(s)
-    if fit.sum() < min_fit:
-        raise IblkitError(f"the sun direction {np.round(s, 4).tolist()} ({source}) lights only "
-                          f"{int(fit.sum())} well-exposed pixels of the camera-visible half of the gray sphere "
-                          f"(need {min_fit})", path="direction", exit_code=2,
-                          hint="the sun must be on the camera's side of the gray sphere (D_z > −0.5 or so); "
-                               "check the direction's frame, or the probe's north yaw")
-
-    # --- refine the detected centre by the sphere's shading, where the saturated pixels allow it ----
-    s_shading = None
-    if source == "detected" and refine_direction and det.fit is not None:
-        clear = fit & (np.einsum("ijk,k->ij", normals, s) >= math.sin(a) + 0.1)
-        if clear.sum() >= min_fit:
-            s_shading, _ = shading_direction(normals, d_diff, weights, clear)
-            # accept the shading's direction where the saturated pixels allow it: within 3 standard
-            # deviations of the footprint fit's posterior (at least half a probe pixel)
-            gate = max(3.0 * det.fit.uncertainty_deg, 0.5 * math.degrees(4.0 / n))
-            off = angle_between_deg(s_shading, s)
-            if off <= gate:
-                s_new, how = s_shading, "the gray sphere's shading"
-            else:
-                s_new = s
-                notes.append(f"the gray sphere's shading points {off:.3f}° from the saturated region's fit, "
-                             f"more than its uncertainty allows ({gate:.3f}°): kept the fit")
-            if s_new is not s:
-                notes.append(f"direction refined by {how}: moved {angle_between_deg(s_new, s):.3f}° from the "
-                             f"footprint fit, {angle_between_deg(s_new, det.centroid_direction):.3f}° from the "
-                             "centroid")
-                s = s_new
-                d_sun, fit = fit_mask_for(s)
-                if solar_info is not None:
-                    solar_info["angle_to_used_direction_deg"] = angle_between_deg(s, s_solar)
-
-    # --- α ------------------------------------------------------------------------------------------
-    alpha_w, res_w = alpha_weighted_least_squares(d_sun, d_diff, np.broadcast_to(weights, d_diff.shape), fit)
-    region_px = fit & (d_sun >= 0.5)
-    if region_px.sum() < min_fit:
-        region_px = fit
-    alpha_r, res_r = alpha_region_mean(d_sun, d_diff, region_px)
-    mean_c = d_complete[fit].mean(axis=0)
-    alpha = alpha_w if alpha_method == "wls" else alpha_r
-    if np.any(alpha <= 0):
-        # a negative sun is no result: the gray sphere contradicts the probe (framing, calibration, frame)
-        raise IblkitError(f"the solved sun intensity alpha {np.format_float_scientific(alpha[0], 3)}, "
-                          f"{np.format_float_scientific(alpha[1], 3)}, {np.format_float_scientific(alpha[2], 3)} "
-                          f"is not positive in every channel: the gray sphere is not brighter where the "
-                          f"{source} sun lights it than the incomplete probe explains", path="gray sphere",
-                          exit_code=3,
-                          hint="check that the gray sphere is framed like the probe (same inscribed circle), the "
-                               "calibration (--reflectance, --mirror-reflectivity, --lens-ratio) and the direction")
+    weights = _least_squares_weights(d_complete)
+    min_fit = max(64, int(0.005 * sp.interior.sum()))
+    s, s_shading, d_sun, fit = _fit_sun_disk(sp, found, d_diff, weights, min_fit, refine_direction, notes)
+    alpha, alpha_w, res_w, alpha_r, res_r, region_px = _solve_alpha(d_sun, d_diff, weights, fit, min_fit,
+                                                                    alpha_method, found.source)
     radiance = sun_radiance(alpha, unit)
-
-    ver = verify_sun(d_inc, d_sun, alpha, d_complete, verify_mask)
+    ver = verify_sun(d_inc, d_sun, alpha, d_complete, sp.verify_mask)
     if not ver.rms <= VERIFY_RMS_WARN:
         warn.append(f"verification RMS {100 * ver.rms:.1f} % exceeds {100 * VERIFY_RMS_WARN:.0f} %: incomplete probe + "
                     "recovered sun do not explain the gray sphere (wrong sun direction or frame, calibration, "
                     "or framing of the two spheres?)")
-    p_complete = p_nosun + sun_probe_image(s, diameter_deg, n, radiance=radiance)
-
-    how_dir = {"given": "direction given",
-               "solar": "direction from the solar position (NREL SPA)",
-               "detected": "direction from the disk footprint of the saturated region"}[source]
-    if source == "detected" and s_shading is not None:
-        how_dir += ", refined by the gray sphere's shading"
-    how_alpha = ("alpha by weighted least squares over the sun-lit gray-sphere pixels" if alpha_method == "wls"
-                 else "alpha by the chapter's region-mean method")
+    p_complete = p_nosun + sun_probe_image(s, sp.diameter_deg, sp.n, radiance=radiance)
     return SunResult(
         found=True, direction=s, diameter_deg=float(diameter_deg), radiance=radiance, alpha=alpha,
-        unit_radiance=unit, rms_error=ver.rms, method=f"{how_dir}; {how_alpha}",
+        unit_radiance=unit, rms_error=ver.rms, method=_method(found.source, s_shading is not None, alpha_method),
         rms_error_block=ver.rms_block, rms_error_per_channel=ver.rms_per_channel,
-        verification_bias=ver.mean_bias, alpha_wls=alpha_w, residual_wls=res_w / mean_c,
+        verification_bias=ver.mean_bias, alpha_wls=alpha_w, residual_wls=res_w / d_complete[fit].mean(axis=0),
         alpha_region_mean=alpha_r, residual_region_mean=res_r / d_complete[region_px].mean(axis=0),
-        direction_source=source, direction_centroid=s_centroid, direction_footprint=s_footprint,
-        direction_shading=s_shading, detection=detection, solar=solar_info, fit_pixels=int(fit.sum()),
+        direction_source=found.source, direction_centroid=found.centroid, direction_footprint=found.footprint,
+        direction_shading=s_shading, detection=found.detection, solar=found.solar_info, fit_pixels=int(fit.sum()),
         region_pixels=int(fill.sum()), notes=notes, warnings=warn, probe_nosun=p_nosun,
         probe_complete=p_complete.astype(np.float32), d_incomplete=d_inc, d_sun=d_sun, d_complete=d_complete,
-        rendered=ver.rendered, verify_mask=verify_mask)
-
-
-def truth_check(result: SunResult, truth: dict | None) -> dict | None:
-    """Compare a recovered sun with a shoot's truth.json (``sun_radiance_dn``, ``sun_direction``)."""
-    if not truth or not result.found:
-        return None
-    out = {}
-    if truth.get("sun_radiance_dn") is not None:
-        t = np.asarray(truth["sun_radiance_dn"], dtype=np.float64)
-        out["radiance_truth"] = t.tolist()
-        out["radiance_ratio"] = (result.radiance / t).tolist()
-    if truth.get("sun_direction") is not None:
-        out["direction_truth"] = [float(x) for x in truth["sun_direction"]]
-        out["direction_error_deg"] = angle_between_deg(result.direction, truth["sun_direction"])
-        if result.direction_centroid is not None:
-            out["centroid_error_deg"] = angle_between_deg(result.direction_centroid, truth["sun_direction"])
-    return out or None
+        rendered=ver.rendered, verify_mask=sp.verify_mask)
 
 
 def recover_sun_from_shoot(folder: str | os.PathLike, **kwargs) -> SunResult:
@@ -488,11 +376,6 @@ def recover_sun_from_shoot(folder: str | os.PathLike, **kwargs) -> SunResult:
     ``diameter_deg`` is given, and, when the shoot has a truth.json, fills
     ``truth_check``. Other keyword arguments go to :func:`recover_sun`.
     """
-    try:
-        from iblkit.capture import assemble_shoot
-    except ImportError:  # pragma: no cover - the capture stage not installed yet
-        raise IblkitError("shoot assembly is not available (iblkit.capture.assemble_shoot)", path=folder,
-                          hint="assemble the brackets and pass --probe/--probe-mask/--diffuse instead") from None
     shoot = assemble_shoot(folder)
     cal = shoot.calibration or {}
     try:
