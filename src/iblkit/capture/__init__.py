@@ -23,7 +23,7 @@ from iblkit.capture.frames import (FrameInfo, frame_info, frames_from_arrays, pa
                                    read_frame_pixels, read_times_file, stack_info)
 from iblkit.capture.merge import (HDRResult, detect_saturation, merge_debevec1997, merge_linear,
                                   merge_robertson2003, weight_linear_noise)
-from iblkit.capture.response import (Response, debevec1997_gsolve, debevec1997_response, linear_response,
+from iblkit.capture.response import (Response, debevec1997_gsolve, debevec1997_response,
                                      load_response, plot_response, robertson2003_response, save_response,
                                      weight_hat, weight_robertson)
 from iblkit.capture.shoot import Shoot, assemble_shoot
@@ -32,7 +32,7 @@ __all__ = [
     "assemble_shoot", "Shoot", "assemble_hdr", "hdr_summary", "summary_line", "sample_stack", "HDRResult",
     "merge_linear", "merge_debevec1997", "merge_robertson2003", "weight_linear_noise", "detect_saturation",
     "weight_hat", "weight_robertson", "Response", "debevec1997_gsolve", "debevec1997_response",
-    "robertson2003_response", "linear_response", "save_response", "load_response", "plot_response",
+    "robertson2003_response", "save_response", "load_response", "plot_response",
     "ward2003_offset", "ward2003_align_stack",
     "apply_calibration", "calibration_from_dict", "calibration_scale", "load_calibration", "save_calibration",
     "lens_transmission_ratio", "sample_reflectance", "mirror_reflectivity", "region_mean", "parse_region",

@@ -69,13 +69,6 @@ class Response:
         return bool(np.all(np.diff(self.exposure, axis=1) >= 0))
 
 
-def linear_response(max_code: float, channels: int = 3, levels: int = 256) -> Response:
-    """The identity response f⁻¹(z) = z (normalised to 1 at the middle code)."""
-    z = np.linspace(0.0, max_code, levels)
-    x = z / z[levels // 2]
-    return Response(np.tile(x, (channels, 1)), float(max_code), "linear")
-
-
 # ---------------------------------------------------------------------------
 # weights
 

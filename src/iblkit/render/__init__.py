@@ -11,8 +11,8 @@ Mitsuba on first use; the scene format is documented in ``docs/scene-format.md``
 """
 from iblkit.render.api import DEFAULT_AOVS, RenderResult, Scene, load_scene, render, write_render
 from iblkit.render.envmap import mitsuba_texel_directions, paint_disk, to_mitsuba_bitmap
-from iblkit.render.integrator import NAME as INTEGRATOR_NAME, DiskLight, register as register_integrator
+from iblkit.render.integrator import DiskLight
 
 __all__ = ["DEFAULT_AOVS", "RenderResult", "Scene", "load_scene", "render", "write_render",
-           "INTEGRATOR_NAME", "DiskLight", "register_integrator", "mitsuba_texel_directions",
+           "DiskLight", "mitsuba_texel_directions",
            "paint_disk", "to_mitsuba_bitmap"]
