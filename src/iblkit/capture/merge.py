@@ -13,7 +13,8 @@ tables of 2^bits entries per channel and the merge is two table look-ups and
 two additions per sample, spread over threads by blocks of rows.
 
 Weights reach exactly 0 at black and at saturation, per channel (unlike
-OpenCV's triangle weights, bug #24966). A pixel saturated in every frame in
+OpenCV's triangle weights: its bug report "HDR CalibrateDebevec:
+triangleWeights() should be 0 at limits"). A pixel saturated in every frame in
 some channel is *never recorded*: its value there is the lower bound
 saturation / shortest exposure and it is flagged in the mask. A pixel dark in
 every frame takes the longest exposure's (clipped) value.

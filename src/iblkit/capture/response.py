@@ -87,7 +87,8 @@ def weight_robertson(z, z_min: float, z_max: float):
     z_min and z_max (h = half range, m = middle); 1 at the middle.
 
     The plain Gaussian is exp(−4) ≈ 0.018 at both ends, i.e. it still trusts
-    clipped pixels (OpenCV bug #24966); the shift removes that.
+    clipped pixels (OpenCV's bug report "HDR MergeRobertson: weights should be
+    0 at limits"); the shift removes that.
     """
     z = np.asarray(z, dtype=np.float64)
     m = 0.5 * (z_min + z_max)
