@@ -88,7 +88,8 @@ def _pixel_jacobian(x, y, h, w, n, conv):
 
 
 def _solid_angles(h, w, n, conv):
-    """Exact: Δφ (cos θ₀ − cos θ₁) of each pixel clipped to the sphere (``openexr``'s edge texels are halves)."""
+    """Exact: Δφ (cos θ₀ − cos θ₁) of each pixel clipped to the sphere (``openexr``'s edge texels
+    are halves)."""
     a, dw, c, b, dh = _AFFINE[conv]
     i = np.arange(h, dtype=np.float64)
     t0 = np.clip((i - 0.5 + b) / (h - dh), 0.0, 1.0)

@@ -1,4 +1,5 @@
-"""What :func:`iblkit.sun.recover_sun` finds: the result record, sun.json's keys and the check against a shoot's truth."""
+"""What :func:`iblkit.sun.recover_sun` finds: the result record, sun.json's keys, and the check
+against a shoot's truth."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
