@@ -28,7 +28,8 @@ from iblkit.composite.objects import ObjectGeometry, check_objects, load_object_
 from iblkit.composite.outputs import composite_figure, write_composite_outputs
 from iblkit.composite.pipeline import CompositeResult, composite_scene, composite_scene_file, composite_shoot
 from iblkit.composite.renders import (HalfRenders, RenderSettings, build_local_meshes, export_render_scene,
-                                      firefly_free, recover_albedo, render_local_scene, render_scene_dict)
+                                      firefly_free, local_scene_objects, recover_albedo, render_local_scene,
+                                      render_scene_dict)
 from iblkit.composite.scene import (CompositeScene, camera_from_vanishing_file, downsample_scene,
                                     load_composite_scene, read_shoot, scene_from_dict, solve_camera_from_points,
                                     truth_files)
@@ -45,7 +46,8 @@ __all__ = [
     "ObjectGeometry", "check_objects", "load_object_geometry", "read_obj",
     "composite_figure", "write_composite_outputs",
     "CompositeResult", "composite_scene", "composite_scene_file", "composite_shoot",
-    "HalfRenders", "RenderSettings", "build_local_meshes", "export_render_scene", "firefly_free", "recover_albedo",
+    "HalfRenders", "RenderSettings", "build_local_meshes", "export_render_scene", "firefly_free",
+    "local_scene_objects", "recover_albedo",
     "render_local_scene", "render_scene_dict",
     "CompositeScene", "camera_from_vanishing_file", "downsample_scene", "load_composite_scene", "read_shoot",
     "scene_from_dict", "solve_camera_from_points", "truth_files",

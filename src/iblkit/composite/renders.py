@@ -195,7 +195,7 @@ def render_local_scene(camera: Camera, lighting: Lighting, local_objects: list[d
 def export_render_scene(path, scene: dict) -> Path:
     """Write a render scene dict (:func:`render_scene_dict`) as a scene file beside its data.
 
-    Arrays (meshes, textures, the environment grid) go into ``<name>_data/`` as PLY meshes and
+    Arrays (meshes, textures, the environment grid) go into ``<name>_data/`` as OBJ meshes and
     EXR images, referenced by relative paths; the scene itself is JSON. Written atomically.
     """
     from iblkit.io import write_image, write_json
@@ -213,8 +213,8 @@ def export_render_scene(path, scene: dict) -> Path:
     for i, o in enumerate(scene["objects"]):
         o = dict(o)
         if isinstance(o.get("mesh"), dict):
-            name = f"mesh_{i}.ply"
-            write_ply(data / name, o["mesh"])
+            name = f"mesh_{i}.obj"
+            write_obj(data / name, o["mesh"])
             o["mesh"] = f"{data.name}/{name}"
         m = dict(o.get("material", {}))
         if isinstance(m.get("texture"), np.ndarray):
@@ -227,29 +227,42 @@ def export_render_scene(path, scene: dict) -> Path:
     return write_json(path, out)
 
 
-def write_ply(path, mesh: dict) -> None:
-    """A triangle mesh {vertices, faces, uv?, normals?} as a binary little-endian PLY, atomically."""
+def write_obj(path, mesh: dict) -> None:
+    """A triangle mesh {vertices, faces, uv?, normals?} as a Wavefront OBJ (uv as the mesh arrays
+    give them: the scene schema's array convention is OBJ's), written atomically."""
     from iblkit.io import atomic_output
-    V = np.asarray(mesh["vertices"], "<f4")
-    F = np.asarray(mesh["faces"], "<i4")
-    cols = [("x", V[:, 0]), ("y", V[:, 1]), ("z", V[:, 2])]
-    if mesh.get("normals") is not None:
-        N = np.asarray(mesh["normals"], "<f4")
-        cols += [("nx", N[:, 0]), ("ny", N[:, 1]), ("nz", N[:, 2])]
-    if mesh.get("uv") is not None:
-        T = np.asarray(mesh["uv"], "<f4")
-        cols += [("u", T[:, 0]), ("v", T[:, 1])]
-    head = ["ply", "format binary_little_endian 1.0", f"element vertex {len(V)}"]
-    head += [f"property float {n}" for n, _ in cols]
-    head += [f"element face {len(F)}", "property list uchar int vertex_indices", "end_header", ""]
-    verts = np.stack([c for _, c in cols], 1).astype("<f4")
-    faces = np.zeros(len(F), dtype=[("n", "u1"), ("i", "<i4", (3,))])
-    faces["n"], faces["i"] = 3, F
+    V = np.asarray(mesh["vertices"], np.float64)
+    F = np.asarray(mesh["faces"], np.int64) + 1
+    uv, N = mesh.get("uv"), mesh.get("normals")
+    lines = [np.char.add("v ", _rows(V))]
+    if uv is not None:
+        lines.append(np.char.add("vt ", _rows(np.asarray(uv, np.float64))))
+    if N is not None:
+        lines.append(np.char.add("vn ", _rows(np.asarray(N, np.float64))))
+    if uv is not None and N is not None:
+        corner = np.char.add(np.char.add(np.char.add(np.char.add(F.astype(str), "/"), F.astype(str)), "/"),
+                             F.astype(str))
+    elif uv is not None:
+        corner = np.char.add(np.char.add(F.astype(str), "/"), F.astype(str))
+    elif N is not None:
+        corner = np.char.add(np.char.add(F.astype(str), "//"), F.astype(str))
+    else:
+        corner = F.astype(str)
+    lines.append(np.char.add("f ", np.char.add(np.char.add(np.char.add(np.char.add(corner[:, 0], " "),
+                                                                       corner[:, 1]), " "), corner[:, 2])))
     with atomic_output(path) as tmp:
-        with open(tmp, "wb") as f:
-            f.write("\n".join(head).encode("ascii"))
-            f.write(verts.tobytes())
-            f.write(faces.tobytes())
+        with open(tmp, "w") as f:
+            for block in lines:
+                f.write("\n".join(block.tolist()) + "\n")
+
+
+def _rows(A: np.ndarray) -> np.ndarray:
+    """Each row of A as one line of space-separated numbers (9 significant digits: exact for float32)."""
+    cols = [np.char.mod("%.9g", A[:, k]) for k in range(A.shape[1])]
+    out = cols[0]
+    for c in cols[1:]:
+        out = np.char.add(np.char.add(out, " "), c)
+    return out
 
 
 def recover_albedo(plate: np.ndarray, camera: Camera, meshes: list[SurfaceMesh], lighting: Lighting,

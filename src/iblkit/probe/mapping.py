@@ -23,7 +23,6 @@ each format's module owns its maps and describes them in one
 """
 from __future__ import annotations
 
-import difflib
 from typing import NamedTuple
 
 import numpy as np
@@ -63,9 +62,8 @@ class Mapping(NamedTuple):
 
 
 def _unknown(kind: str, name, choices) -> IblkitError:
-    close = difflib.get_close_matches(str(name), list(choices), n=1)
-    hint = (f"did you mean '{close[0]}'? " if close else "") + "choose one of: " + ", ".join(choices)
-    return IblkitError(f"unknown {kind} '{name}'", hint=hint)
+    from iblkit.validate import did_you_mean
+    return IblkitError(f"unknown {kind} '{name}'", hint=did_you_mean(name, choices, listing="choose one of"))
 
 
 def resolve(fmt: str, convention: str | None = None) -> Mapping:

@@ -205,10 +205,8 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     aovs = tuple(aovs or ())
     for a in aovs:
         if a not in KNOWN_AOVS:
-            import difflib
-            close = difflib.get_close_matches(a, KNOWN_AOVS, n=1)
-            raise IblkitError(f"unknown AOV {a!r}", hint=f"did you mean '{close[0]}'?" if close else
-                              f"known: {', '.join(KNOWN_AOVS)}")
+            from iblkit.validate import did_you_mean
+            raise IblkitError(f"unknown AOV {a!r}", hint=did_you_mean(a, KNOWN_AOVS, listing="known"))
     mi = mitsuba()
     r = sc.spec["render"]
     mscene, integ, names = build_mitsuba_scene(sc, aovs)
