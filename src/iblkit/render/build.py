@@ -232,11 +232,25 @@ def build_mitsuba_scene(scene, aovs=()):
     Returns (mi_scene, integrator, object_names).
     """
     mi = mitsuba()
-    import drjit as dr  # noqa: F401
     _integ.register()
     spec = scene.spec
-    cam = spec["camera"]
-    d: dict = {"type": "scene"}
+    d: dict = {"type": "scene", "sensor": sensor_dict(mi, spec["camera"])}
+    env_entry, positional = environment_entries(mi, scene)
+    d.update(env_entry)
+    cfg = _integ.IntegratorConfig(max_depth=spec["render"]["max_depth"], rr_depth=spec["render"]["rr_depth"],
+                                  aovs=tuple(aovs),
+                                  emitter_nee=spec["render"]["env_sampling"] == "importance",
+                                  caustics=spec["render"]["caustics"])
+    cfg.lookups = disk_lookups(spec) + positional
+    shapes, flags = shape_entries(mi, scene)
+    d.update(shapes)
+    mscene = _load_scene(mi, d, scene)
+    return mscene, _integrator(mi, mscene, cfg, flags, has_env=bool(env_entry)), flags["names"]
+
+
+def sensor_dict(mi, cam: dict) -> dict:
+    """The plate camera: perspective (with an OpenCV principal point) or orthographic, a box/tent/gaussian
+    pixel filter, an optional crop, and the stratified sampler."""
     to_world = mi.ScalarTransform4f().look_at(origin=cam["position"], target=cam["look_at"], up=cam["up"])
     film = {"type": "hdrfilm", "width": cam["width"], "height": cam["height"], "pixel_format": "rgb",
             "component_format": "float32", "rfilter": {"type": cam["pixel_filter"]}}
@@ -261,53 +275,59 @@ def build_mitsuba_scene(scene, aovs=()):
     # stratified (multi-jittered) samples: the xcheck scene's 4×4-block error at 64 spp falls from
     # 1.8 % (independent) to 1.0 %, and a pixel's tiny sun glint is hit a near-constant number of times
     sensor["sampler"] = {"type": "multijitter"}
-    d["sensor"] = sensor
+    return sensor
 
-    has_emitters = False
+
+def environment_entries(mi, scene) -> tuple[dict, list]:
+    """The distant environment as a Mitsuba emitter entry ({} if none or black), and the lookups of a
+    positional environment (an ILF, probes on a proxy), which the integrator queries instead."""
+    spec = scene.spec
     env = spec.get("environment")
-    positional = []
-    if env is not None and env["kind"] != "map":
-        # light with a position (an ILF, probes on a proxy): looked up by the integrator
-        positional = lookups_for_environment(env, spec, scene.source)
-        env = None
-    if env is not None:
-        R = as_rotation(env["rotation"])
-        T = np.eye(4)
-        T[:3, :3] = R
-        if "constant" in env:
-            if max(env["constant"]) * env["strength"] > 0:
-                d["environment"] = {"type": "constant",
-                                    "radiance": _rgb(mi, np.asarray(env["constant"]) * env["strength"])}
-                has_emitters = True
-        else:
-            mapping, conv = scene.environment_mapping()
-            ck = (mapping, conv, env.get("resolution"))
-            bmp = scene._bitmap_cache.get(ck)
-            if bmp is None:
-                img = scene.environment_image()
-                bmp = _env.to_mitsuba_bitmap(img, mapping, conv, env.get("resolution"),
-                                             source=scene.describe("environment.file"))
-                scene._bitmap_cache[ck] = bmp
-            if env["strength"] > 0 and bmp.max() > 0:
-                d["environment"] = {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(bmp)),
-                                    "scale": env["strength"], "to_world": mi.ScalarTransform4f(T.tolist())}
-                has_emitters = True
+    if env is None:
+        return {}, []
+    if env["kind"] != "map":
+        return {}, lookups_for_environment(env, spec, scene.source)
+    T = np.eye(4)
+    T[:3, :3] = as_rotation(env["rotation"])
+    if "constant" in env:
+        if max(env["constant"]) * env["strength"] <= 0:
+            return {}, []
+        return {"environment": {"type": "constant",
+                                "radiance": _rgb(mi, np.asarray(env["constant"]) * env["strength"])}}, []
+    mapping, conv = scene.environment_mapping()
+    ck = (mapping, conv, env.get("resolution"))
+    bmp = scene._bitmap_cache.get(ck)
+    if bmp is None:
+        bmp = _env.to_mitsuba_bitmap(scene.environment_image(), mapping, conv, env.get("resolution"),
+                                     source=scene.describe("environment.file"))
+        scene._bitmap_cache[ck] = bmp
+    if env["strength"] <= 0 or bmp.max() <= 0:
+        return {}, []
+    return {"environment": {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(bmp)),
+                            "scale": env["strength"], "to_world": mi.ScalarTransform4f(T.tolist())}}, []
 
-    cfg = _integ.IntegratorConfig(max_depth=spec["render"]["max_depth"], rr_depth=spec["render"]["rr_depth"],
-                                  aovs=tuple(aovs),
-                                  emitter_nee=spec["render"]["env_sampling"] == "importance",
-                                  caustics=spec["render"]["caustics"])
-    # suns given in the probe's frame (a sun.json, extracted lights) turn with the environment's rotation
-    R_env = as_rotation(env["rotation"]) if env is not None else np.eye(3)
+
+def disk_lookups(spec: dict) -> list:
+    """The suns and extracted disk lights as one :class:`DiskLights` lookup (world frame).
+
+    Lights given in the probe's frame (a sun.json, extracted lights) turn with the distant
+    environment's rotation; world-frame ones are used as they are.
+    """
+    env = spec.get("environment")
+    R_env = as_rotation(env["rotation"]) if env is not None and env["kind"] == "map" else np.eye(3)
     disks = [DiskLight(tuple((R_env @ np.asarray(s["direction"])).tolist()
                              if s.get("frame") == "probe" else s["direction"]),
                        s["one_minus_cos"], tuple(s["radiance"]), s["illum"])
              for s in spec["suns"] if max(s["radiance"]) > 0]
-    cfg.lookups = ([DiskLights(disks)] if disks else []) + positional
+    return [DiskLights(disks)] if disks else []
 
-    arrays = {}
-    hidden_ids, shadowless, absorbing = [], [], []
-    names = []
+
+def shape_entries(mi, scene) -> tuple[dict, dict]:
+    """Mitsuba entries of the objects (ids obj<i>) and area lights (light<j>), and the integrator's flags:
+    {"names", "hidden", "shadowless", "absorbing", "emitters"}."""
+    spec = scene.spec
+    d, arrays = {}, {}
+    flags = {"names": [], "hidden": [], "shadowless": [], "absorbing": [], "emitters": False}
     for i, o in enumerate(spec["objects"]):
         key = f"objects[{i}]" if o["name"] != "ground_plane" else "ground_plane"
         sid = f"obj{i}"
@@ -316,21 +336,8 @@ def build_mitsuba_scene(scene, aovs=()):
         bsdf = bsdf_dict(mi, m, f"{key}.material", scene.source)
         extra = {}
         if m["type"] == "emissive":
-            rad = (_bitmap_texture(mi, m, f"{key}.material.texture", default_encoding=None,
-                                   scene_src=scene.source)
-                   if "texture" in m else _rgb(mi, np.asarray(m["radiance"])))
-            if "texture" in m and m["strength"] != 1.0:
-                # scale the texture itself (Mitsuba's area emitter has no scale of its own here)
-                img = load_texture(m, f"{key}.material.texture", scene_src=scene.source) * m["strength"]
-                rad = {**rad, "bitmap": mi.Bitmap(img)}
-            elif "texture" not in m:
-                rad = _rgb(mi, np.asarray(m["radiance"]) * m["strength"])
-            extra["emitter"] = {"type": "area", "radiance": rad}
-            if not m["sample_as_light"]:
-                # (almost) never chosen for NEE: found by BSDF rays (MIS weight → 1); not 0, which
-                # Mitsuba rejects when it is the only emitter
-                extra["emitter"]["sampling_weight"] = 1e-6
-            has_emitters = True
+            extra["emitter"] = _emissive_material(mi, m, key, scene.source)
+            flags["emitters"] = True
         if "__arrays__" in sd:
             arrays[sid] = (sd["__arrays__"], bsdf, extra)
         else:
@@ -339,52 +346,76 @@ def build_mitsuba_scene(scene, aovs=()):
                 sd["flip_normals"] = True
             sd.update(extra)
             d[sid] = sd
-        names.append(o["name"])
+        flags["names"].append(o["name"])
         if not o["visible_to_camera"]:
-            hidden_ids.append(sid)
+            flags["hidden"].append(sid)
         if not o["casts_shadows"]:
-            shadowless.append(sid)
+            flags["shadowless"].append(sid)
         if m["type"] == "stone":
-            absorbing.append((sid, m["absorption"]))
+            flags["absorbing"].append((sid, m["absorption"]))
     for j, a in enumerate(spec["area_lights"]):
         sid = f"light{j}"
-        rad = _rgb(mi, a["radiance"])
-        em = {"type": "area", "radiance": rad}
-        black = {"type": "diffuse", "reflectance": _rgb(mi, [0, 0, 0])}
-        if a["shape"] in ("rectangle", "disk"):
-            r = a["rectangle"]
-            T = _frame_matrix(r["center"], r["normal"], r["size"], r.get("up"))
-            if a["shape"] == "disk":
-                T[:3, 0] *= a["radius"] * 2 / r["size"][0]
-                T[:3, 1] *= a["radius"] * 2 / r["size"][1]
-            if a["transform"] is not None:
-                T = np.asarray(a["transform"]) @ T
-            d[sid] = {"type": a["shape"], "to_world": mi.ScalarTransform4f(T.tolist()), "emitter": em,
-                      "bsdf": black}
-        elif a["shape"] == "sphere":
-            T = np.eye(4)
-            T[:3, :3] *= a["radius"]
-            T[:3, 3] = a["center"]
-            if a["transform"] is not None:
-                T = np.asarray(a["transform"]) @ T
-            d[sid] = {"type": "sphere", "to_world": mi.ScalarTransform4f(T.tolist()), "emitter": em, "bsdf": black}
+        entry = _area_light_entry(mi, a, j, scene.source)
+        if "__arrays__" in entry:
+            arrays[sid] = (entry["__arrays__"], entry["bsdf"], {"emitter": entry["emitter"]})
         else:
-            o = {"kind": "mesh" if a["shape"] == "mesh" else "polygon", "mesh": a.get("mesh"),
-                 "polygon": a.get("polygon"), "transform": a["transform"]}
-            sd = _shape_dict(mi, o, f"area_lights[{j}]", scene.source)
-            if "__arrays__" in sd:
-                arrays[sid] = (sd["__arrays__"], black, {"emitter": em})
-            else:
-                d[sid] = {**sd, "emitter": em, "bsdf": black}
-        has_emitters = True
+            d[sid] = entry
+        flags["emitters"] = True
         if a["illum"]:
-            hidden_ids.append(sid)
+            flags["hidden"].append(sid)
     for sid, (g, bsdf, extra) in arrays.items():
         p = {"bsdf": mi.load_dict(bsdf)}
         if "emitter" in extra:
             p["emitter"] = mi.load_dict(extra["emitter"])
         d[sid] = _mesh_from_arrays(mi, sid, g, p)
+    return d, flags
 
+
+def _emissive_material(mi, m: dict, key: str, scene_src) -> dict:
+    """The area emitter of an ``emissive`` material (constant or textured radiance × strength)."""
+    if "texture" in m:
+        rad = _bitmap_texture(mi, m, f"{key}.material.texture", default_encoding=None, scene_src=scene_src)
+        if m["strength"] != 1.0:
+            # scale the texture itself (Mitsuba's area emitter has no scale of its own here)
+            img = load_texture(m, f"{key}.material.texture", scene_src=scene_src) * m["strength"]
+            rad = {**rad, "bitmap": mi.Bitmap(img)}
+    else:
+        rad = _rgb(mi, np.asarray(m["radiance"]) * m["strength"])
+    em = {"type": "area", "radiance": rad}
+    if not m["sample_as_light"]:
+        # (almost) never chosen for NEE: found by BSDF rays (MIS weight → 1); not 0, which
+        # Mitsuba rejects when it is the only emitter
+        em["sampling_weight"] = 1e-6
+    return em
+
+
+def _area_light_entry(mi, a: dict, j: int, scene_src) -> dict:
+    """One area light: a black one-sided emitting rectangle, disk, sphere, polygon or mesh."""
+    em = {"type": "area", "radiance": _rgb(mi, a["radiance"])}
+    black = {"type": "diffuse", "reflectance": _rgb(mi, [0, 0, 0])}
+    if a["shape"] in ("rectangle", "disk"):
+        r = a["rectangle"]
+        T = _frame_matrix(r["center"], r["normal"], r["size"], r.get("up"))
+        if a["shape"] == "disk":
+            T[:3, 0] *= a["radius"] * 2 / r["size"][0]
+            T[:3, 1] *= a["radius"] * 2 / r["size"][1]
+    elif a["shape"] == "sphere":
+        T = np.eye(4)
+        T[:3, :3] *= a["radius"]
+        T[:3, 3] = a["center"]
+    else:
+        o = {"kind": "mesh" if a["shape"] == "mesh" else "polygon", "mesh": a.get("mesh"),
+             "polygon": a.get("polygon"), "transform": a["transform"]}
+        sd = _shape_dict(mi, o, f"area_lights[{j}]", scene_src)
+        return {**sd, "emitter": em, "bsdf": black}
+    if a["transform"] is not None:
+        T = np.asarray(a["transform"]) @ T
+    return {"type": a["shape"], "to_world": mi.ScalarTransform4f(T.tolist()), "emitter": em, "bsdf": black}
+
+
+def _load_scene(mi, d: dict, scene):
+    """mi.load_dict, with Mitsuba's complaint turned into a message naming the scene key."""
+    spec = scene.spec
     try:
         mscene = mi.load_dict(d)
     except RuntimeError as e:
@@ -405,18 +436,23 @@ def build_mitsuba_scene(scene, aovs=()):
         raise IblkitError(f"{where + ': ' if where else ''}Mitsuba could not build the scene: {_short(e)}",
                           path=scene.source, hint="check the mesh file (finite vertices, valid face indices)"
                           if ".mesh" in where else None) from None
+    return mscene
+
+
+def _integrator(mi, mscene, cfg, flags: dict, has_env: bool):
+    """The ``iblpath`` integrator for *mscene*, with the shape sets it treats specially."""
     shapes = {s.id(): s for s in mscene.shapes()}
-    cfg.has_emitters = has_emitters and len(mscene.emitters()) > 0
-    cfg.camera_hidden = [shapes[s] for s in hidden_ids if s in shapes]
-    cfg.shadowless = [shapes[s] for s in shadowless if s in shapes]
-    cfg.absorbing = [(shapes[s], a) for s, a in absorbing if s in shapes]
+    names = flags["names"]
+    cfg.has_emitters = (has_env or flags["emitters"]) and len(mscene.emitters()) > 0
+    cfg.camera_hidden = [shapes[s] for s in flags["hidden"] if s in shapes]
+    cfg.shadowless = [shapes[s] for s in flags["shadowless"] if s in shapes]
+    cfg.absorbing = [(shapes[s], a) for s, a in flags["absorbing"] if s in shapes]
     cfg.mask_shapes = [(names[i], shapes.get(f"obj{i}")) for i in range(len(names))]
     key = _integ.new_config(cfg)
     try:
-        integrator = mi.load_dict({"type": _integ.NAME, "config": key})
+        return mi.load_dict({"type": _integ.NAME, "config": key})
     finally:
         _integ.drop_config(key)      # the integrator holds it now; don't keep scenes alive
-    return mscene, integrator, names
 
 
 def _short(e: Exception) -> str:
