@@ -14,7 +14,8 @@ and the steps: :func:`camera_from_dict`, :func:`solve_camera_pnp`,
 :func:`full_composite`, :func:`composite_scene`, :func:`write_composite_outputs`.
 """
 from iblkit.composite.camera import (Camera, CameraSolve, camera_from_dict, camera_from_opencv, camera_from_spec,
-                                     camera_from_vanishing_points, read_points_csv, solve_camera_pnp)
+                                     read_points_csv, solve_camera_pnp)
+from iblkit.composite.vanishing import camera_from_vanishing_points
 from iblkit.composite.differential import (AlbedoRange, albedo_from_irradiance, albedo_out_of_range,
                                            check_albedo_range, check_plate_size, differential_composite,
                                            full_composite, irradiance_from_stand_in, render_difference)

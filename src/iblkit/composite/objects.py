@@ -99,7 +99,7 @@ def _sphere_mesh(center, radius, n=24):
 def load_object_geometry(entry: dict, base: str | os.PathLike | None, where: str) -> ObjectGeometry:
     """World-space geometry of one scene-file object, for the placement checks.
 
-    Any object the renderer accepts (issue 4's schema: ``mesh`` file or arrays,
+    Any object the renderer accepts (the scene schema: ``mesh`` file or arrays,
     ``sphere``, ``rectangle``, ``polygon``, each with an optional
     ``transform``) is normalised by :func:`iblkit.render.load_scene` and
     turned into vertices and triangles here.

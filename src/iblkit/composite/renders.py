@@ -93,7 +93,7 @@ def _uv_for_renderer(uv_img: np.ndarray) -> np.ndarray:
 
 def local_scene_objects(meshes: list[SurfaceMesh], albedo_texture: np.ndarray | None,
                         radiance_texture: np.ndarray) -> list[dict]:
-    """Scene-file object entries (issue 4 schema, arrays) for the local surfaces.
+    """Scene-file object entries (the scene schema's mesh arrays) for the local surfaces.
 
     ``albedo`` surfaces: diffuse with the plate-grid albedo texture (nearest
     filtering: one texel per pixel footprint). ``radiance`` surfaces: emissive

@@ -239,7 +239,7 @@ def camera_from_vanishing_file(path, width: int, height: int) -> Camera:
          "lines_b": [[[x1, y1], [x2, y2]], [[x1, y1], [x2, y2]]], "axis_b": "z",
          "origin_px": [x, y], "length_point_px": [x, y], "length_m": 1.0, "length_axis": "x"}
     """
-    from iblkit.composite.camera import camera_from_vanishing_points
+    from iblkit.composite.vanishing import camera_from_vanishing_points
     from iblkit.io import read_json
     from iblkit.validate import check_keys, num
     p = Path(path)
