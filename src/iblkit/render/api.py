@@ -197,10 +197,14 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     crop : (row0, col0, height, width): render only this window of the frame (the pixels the
         full frame has there, up to noise: the random numbers differ).
     """
-    from iblkit import progress
     from iblkit._mitsuba import mitsuba
     from iblkit.render.build import build_mitsuba_scene
     base_scene = load_scene(scene)
+    if base_scene.spec["camera"] is None:
+        raise IblkitError("camera: missing — the composite solves it from camera_points/camera_vanishing, "
+                          "but rendering needs it", path=base_scene.source,
+                          hint="add the camera (position, look_at, vfov_deg, width, height), e.g. the solved one "
+                               "from the composite's composite.json")
     sc = _with_overrides(base_scene, spp, seed, time_budget, max_depth, crop)
     aovs = tuple(aovs or ())
     for a in aovs:
@@ -218,18 +222,27 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     cam = sc.spec["camera"]
     npix = cam["crop"][2] * cam["crop"][3] if cam.get("crop") else cam["width"] * cam["height"]
     schedule = pass_schedule(total, npix, r["pass_spp"])
+    acc, taken, k, seconds = _render_passes(mi, mscene, integ, schedule, r["seed"], budget, bar_total=(
+        None if (budget is not None and r["spp"] is None) else total))
+    image, res_aovs = _split_aovs((acc / taken).astype(np.float32), aovs, names)
+    return RenderResult(image=image, aovs=res_aovs, object_names=list(names), spp=taken,
+                        seed=r["seed"], passes=k, seconds=seconds, variant=mi.variant(),
+                        inputs=sc.input_files())
+
+
+def _render_passes(mi, mscene, integ, schedule, seed, budget, bar_total):
+    """Render the passes of *schedule* (each with its own seed) and sum them; with a time budget,
+    stop when the next pass would not fit (a last, smaller power-of-four pass uses what is left, so
+    a budget run that took N samples is the fixed run of N samples). Returns (Σ n·image, N, passes, s)."""
+    from iblkit import progress
     acc = None
     taken = 0
     k = 0
     t0 = time.perf_counter()
-    bar_total = None if (budget is not None and r["spp"] is None) else total
     with progress.bar(total=bar_total, desc="render", unit="spp") as bar:
         rate, last = None, False
         for n in schedule:
             if budget is not None and rate is not None:
-                # the next pass at the last pass's rate; if it does not fit, a last, smaller
-                # power-of-four pass uses what is left, so the budget run that took N samples is
-                # the fixed run of N samples (pass_schedule(N): same passes, seeds and image)
                 left = budget - (time.perf_counter() - t0)
                 if n / rate > left:
                     fit = int(0.9 * left * rate)
@@ -237,7 +250,7 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
                         break
                     n, last = 1 << (2 * ((min(fit, n).bit_length() - 1) // 2)), True
             tp = time.perf_counter()
-            img = mi.render(mscene, integrator=integ, spp=n, seed=_pass_seed(r["seed"], k))
+            img = mi.render(mscene, integrator=integ, spp=n, seed=_pass_seed(seed, k))
             arr = np.array(img, dtype=np.float64)
             acc = arr * n if acc is None else acc + arr * n
             taken += n
@@ -246,8 +259,11 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
             rate = n / max(time.perf_counter() - tp, 1e-9)
             if last:
                 break
-    seconds = time.perf_counter() - t0
-    out = (acc / taken).astype(np.float32)
+    return acc, taken, k, time.perf_counter() - t0
+
+
+def _split_aovs(out: np.ndarray, aovs: tuple, names: list) -> tuple[np.ndarray, dict]:
+    """The film's channels → (RGB image, {aov name: array}) in the integrator's channel order."""
     image = np.ascontiguousarray(out[..., :3])
     res_aovs = {}
     c = 3
@@ -271,9 +287,7 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
         idx = np.argmax(m, axis=-1).astype(np.int32) if len(names) else np.zeros(m.shape[:2], np.int32)
         res_aovs["index"] = np.where(m.max(axis=-1, initial=0.0) > 0, idx, -1).astype(np.int32)
         c += len(names)
-    return RenderResult(image=image, aovs=res_aovs, object_names=list(names), spp=taken,
-                        seed=r["seed"], passes=k, seconds=seconds, variant=mi.variant(),
-                        inputs=sc.input_files())
+    return image, res_aovs
 
 
 #: Dr.Jit's LLVM backend splits a launch into blocks of 2^14 lanes run by different threads.
