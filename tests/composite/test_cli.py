@@ -13,10 +13,8 @@ F = 8  # 80×45: plumbing and error paths, not accuracy (test_sun_dev.py does th
 
 
 @pytest.fixture(scope="module")
-def inputs(shared_data, tmp_path_factory):
-    shoot = shared_data / "synthetic" / "sun-dev"
-    if not shoot.is_dir():
-        pytest.skip("sun-dev shoot not found")
+def inputs(shared_data, require_data, tmp_path_factory):
+    shoot = require_data(shared_data / "synthetic" / "sun-dev", "the sun-dev shoot")
     from iblkit.composite.metrics import box_downsample
     from iblkit.io import read_image, write_image
     d = tmp_path_factory.mktemp("composite_inputs")

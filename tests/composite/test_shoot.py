@@ -13,11 +13,8 @@ import pytest
 
 
 @pytest.fixture(scope="module")
-def shoot(shared_data):
-    p = shared_data / "synthetic" / "sun-dev"
-    if not p.is_dir():
-        pytest.skip("sun-dev shoot not found")
-    return p
+def shoot(shared_data, require_data):
+    return require_data(shared_data / "synthetic" / "sun-dev", "the sun-dev shoot")
 
 
 def test_shoot_end_to_end(shoot, tmp_path, capsys):

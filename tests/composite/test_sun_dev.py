@@ -23,11 +23,8 @@ SPP = 256
 
 
 @pytest.fixture(scope="module")
-def shoot(shared_data):
-    p = shared_data / "synthetic" / "sun-dev"
-    if not p.is_dir():
-        pytest.skip("sun-dev shoot not found")
-    return p
+def shoot(shared_data, require_data):
+    return require_data(shared_data / "synthetic" / "sun-dev", "the sun-dev shoot")
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,8 @@ The maps are 256×128 here (bench/lights.py runs the full-size maps and
 colour-hdri at N = 256 too); colour-hdri's variance minimisation runs on the
 same inputs at N = 16 and 64 (its pure-Python cut search is slow).
 """
+import os
+
 import numpy as np
 import pytest
 
@@ -28,8 +30,39 @@ def table(small_real_maps):
 
 
 def test_print_table(table, capsys):
+    text = format_table(table)
     with capsys.disabled():
-        print("\n" + format_table(table))
+        print("\n" + text)
+    # the printed table says what the rows say: read it back, cell by cell
+    lines = text.splitlines()
+    methods = lines[1].split()[2:]
+    peer = "colour-hdri" in methods
+    if peer:
+        assert methods[-1] == "peer/ours"
+        methods = methods[:-1]
+    assert set(methods) == {r["method"] for r in table}
+    keys = {(r["map"], r["N"]) for r in table}
+    assert len(lines) == 2 + len(keys)
+    seen = set()
+    for line in lines[2:]:
+        f = line.split()
+        mp, n, cells = f[0], int(f[1]), f[2:2 + len(methods)]
+        seen.add((mp, n))
+        got = {}
+        for m, c in zip(methods, cells):
+            rows = [r for r in table if (r["map"], r["N"], r["method"]) == (mp, n, m)]
+            if c == "-":
+                assert not rows, (mp, n, m)
+                continue
+            (r,) = rows
+            err, perr = c.rstrip("]").split("[")
+            assert float(err) == pytest.approx(r["error"], abs=5.1e-5)
+            assert float(perr) == pytest.approx(r["power_error"], rel=0.5, abs=1e-300)
+            got[m] = r["error"]
+        if "colour-hdri" in got:
+            best = min(v for m, v in got.items() if m != "colour-hdri")
+            assert float(f[-1]) == pytest.approx(got["colour-hdri"] / best, abs=0.051)
+    assert seen == keys
 
 
 def test_energy_to_a_thousandth(table):
@@ -51,6 +84,8 @@ def test_at_least_as_good_as_colour_hdri(table):
     # (which ignores solid angles: its lights' power is off by percents).
     peer = {(r["map"], r["N"]): r["error"] for r in table if r["method"] == "colour-hdri"}
     if not peer:
+        if os.environ.get("CI"):
+            pytest.fail("colour-hdri (a test extra) is not installed: the comparison cannot run in CI")
         pytest.skip("colour-hdri not installed")
     for r in table:
         if r["method"] in METHODS and (r["map"], r["N"]) in peer:

@@ -127,7 +127,7 @@ def test_cli_lights_json_renders_like_the_map(tmp_path, probe, flags):
     # iblkit lights … → lights.json (+ residual) → iblkit render with `lights`: a white diffuse
     # ball sees the same mean radiance as under the map itself (power is kept exactly; the
     # lights' cones blur the map, which a diffuse ball barely sees)
-    render_mod = pytest.importorskip("iblkit.render")
+    import iblkit.render as render_mod
     out = tmp_path / "l"
     assert main(["lights", str(probe), "--out", str(out), *flags, "--quiet"]) == 0
     ball = {"camera": {"position": [0, 0, 10], "look_at": [0, 0, 0], "projection": "orthographic",

@@ -10,7 +10,7 @@ import pytest
 from iblkit.lights import export_lights, extract_sources, lights_document, median_cut_Debevec2005, threshold_regions
 from iblkit.probe import latlong_directions
 
-render_mod = pytest.importorskip("iblkit.render")
+import iblkit.render as render_mod
 
 CAMERA = {"width": 48, "height": 32, "position": [0, 0.3, 4], "look_at": [0, 0, 0], "vfov_deg": 35}
 OBJECTS = [

@@ -59,8 +59,6 @@ def test_render_xcheck_narrow_fov_values(shared_data):
 
 def test_mitsuba_convention_is_mitsubas_own_envmap_lookup():
     """Mitsuba 3's envmap emitter (identity to_world) evaluated in random directions == sample(…, "mitsuba")."""
-    import pytest
-    pytest.importorskip("mitsuba")
     import drjit as dr
 
     from iblkit._mitsuba import mitsuba

@@ -26,10 +26,9 @@ def ortho_pixel_uv(n):
 
 
 @pytest.fixture(scope="session")
-def xcheck(shared_data):
+def xcheck(shared_data, require_data):
     d = shared_data / "synthetic" / "render-xcheck"
-    if not (d / "scene.json").is_file():
-        pytest.skip("render-xcheck data missing")
+    require_data(d / "scene.json", "the render-xcheck shoot")
     return d
 
 

@@ -325,12 +325,11 @@ def test_environment_mappings_follow_their_definitions(mapping):
         np.testing.assert_allclose(rotation_matrix(90.0) @ [0, 0, -1], [-1, 0, 0], atol=1e-12)
 
 
-def test_environment_format_is_detected_from_the_file(shared_data):
+def test_environment_format_is_detected_from_the_file(shared_data, require_data):
     # no 'mapping': OpenEXR's envmap tag says cube / latlong (ImfEnvmap); the Stage pair must
     # light a mirror ball alike, and reading the lat-long as iblkit's (180° off) must not
     real = shared_data / "real"
-    if not (real / "openexr_StageEnvCube.exr").is_file():
-        pytest.skip("Stage maps absent")
+    require_data(real / "openexr_StageEnvCube.exr", "the OpenEXR Stage maps")
 
     def ball(f, **env):
         return render({"camera": {"position": [0, 0, 10], "look_at": [0, 0, 0], "projection": "orthographic",
@@ -353,7 +352,7 @@ def test_lights_json_regions_up_to_the_whole_sphere(tmp_path, count):
     # median cut of a uniform map: N = 1 is one light of Ω = 4π, N = 2 two hemispheres of 2π.
     # Each light is a uniform cone of its region's solid angle, so both cover the sphere exactly
     # and a white diffuse ball must see the map's radiance (the furnace) from the lights alone.
-    lights = pytest.importorskip("iblkit.lights")
+    import iblkit.lights as lights
     env = np.full((32, 64, 3), 0.8, np.float32)
     ls = lights.median_cut_Debevec2005(env, count)
     lights.export_lights(tmp_path, ls, source_image=tmp_path / "probe.exr")
