@@ -68,7 +68,7 @@ def test_files_assemble_like_arrays(stack, scene):
 @pytest.mark.parametrize("case", ["single", "sizes", "duplicate", "unsorted", "missing_times", "eight_bit_linear",
                                   "all_saturated", "nan", "inf", "negative", "truncated", "corrupt", "unknown_ext",
                                   "missing_file", "copied_frame", "times_count", "half_overflow"])
-def test_bad_input_cli(tmp_path, stack, case, capsys):
+def test_bad_input_cli(tmp_path, stack, scene, case, capsys):
     d, paths, times = stack
     args, tstr, needle = [str(p) for p in paths], "1/60,1/250,1/1000", None
     if case == "single":
@@ -112,7 +112,8 @@ def test_bad_input_cli(tmp_path, stack, case, capsys):
     elif case == "times_count":
         tstr, needle = "1/60,1/250", "2 exposure times given for 3 frames"
     elif case == "half_overflow":  # the bright end (5e6 DN/s) and the sun would become +Inf in half float
-        args, needle = args + ["--half"], "out.exr: 7853 values exceed half float"
+        args, needle = args + ["--half"], "out.exr: "
+        expect_over = _half_overflow_counts(scene)
     elif case == "truncated":
         raw = paths[1].read_bytes()
         (d / "cut.tif").write_bytes(raw[: len(raw) // 3])
@@ -132,6 +133,19 @@ def test_bad_input_cli(tmp_path, stack, case, capsys):
     assert needle.lower() in err.lower(), err
     assert "Traceback" not in err
     assert not out.exists() and not (d / "mask.png").exists()
+    if case == "half_overflow":
+        import re
+        n = int(re.search(r"out\.exr: (\d+) values exceed half float", err).group(1))
+        truth, near = expect_over
+        # the merged radiance is the scene's to sensor noise: only values near the limit may flip
+        assert abs(n - truth) <= near, (n, truth, near)
+
+
+def _half_overflow_counts(scene):
+    """How many of the scene's values (DN/s, the merge's unit) exceed half float's 65504, and how many
+    lie within 2 % of it (shot and read noise of the merged frames is under 1 % there)."""
+    half_max = float(np.finfo(np.float16).max)
+    return int((scene > half_max).sum()), int((np.abs(scene / half_max - 1) < 0.02).sum())
 
 
 def test_cli_success_json_mask_scale(stack, capsys):
