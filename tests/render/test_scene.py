@@ -168,13 +168,65 @@ def test_emissive_material_texture_is_seen_as_is():
     np.testing.assert_allclose(render(sc, spp=4, aovs=()).image, tex, rtol=1e-5)
 
 
+def _mitsuba_furnace_reference(bsdf, medium=None, n=16, spp=512):
+    """The _top_view sphere (r = 0.8) in a white furnace, rendered by Mitsuba's own integrator
+    (``path``, or ``volpath`` for an absorbing interior) from Mitsuba's plugins as
+    docs/scene-format.md names them: the reference for materials without a closed form."""
+    from iblkit._mitsuba import mitsuba
+    mi = mitsuba()
+    shape = {"type": "sphere", "center": [0, 0, 0], "radius": 0.8, "bsdf": bsdf}
+    if medium is not None:
+        shape["interior"] = medium
+    scene = mi.load_dict({
+        "type": "scene", "integrator": {"type": "volpath" if medium else "path", "max_depth": -1},
+        "sensor": {"type": "orthographic",
+                   "to_world": mi.ScalarTransform4f().look_at(origin=[0, 5, 0], target=[0, 0, 0], up=[0, 0, -1]),
+                   "film": {"type": "hdrfilm", "width": n, "height": n, "pixel_format": "rgb",
+                            "rfilter": {"type": "box"}},
+                   "sampler": {"type": "independent", "sample_count": spp}},
+        "sky": {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}}, "ball": shape})
+    return np.array(mi.render(scene, seed=3), dtype=np.float64)[..., :3]
+
+
 def test_all_material_types_render():
-    for m in [{"type": "plastic", "reflectance": 0.4}, {"type": "conductor", "metal": "gold", "roughness": 0.2},
-              {"type": "conductor", "reflectivity": 0.8}, {"type": "dielectric", "ior": 1.33, "roughness": 0.1},
-              {"type": "stone"}, {"type": "glass", "ior": 1.5}, {"type": "mirror"}]:
-        sc = _top_view([{"name": "s", "sphere": {"center": [0, 0, 0], "radius": 0.8}, "material": m}])
-        img = render(sc, spp=4, aovs=("albedo", "normal", "depth")).image
-        assert np.all(np.isfinite(img)) and img.mean() > 0
+    # A white furnace (constant environment L = 1) around a convex sphere, every material type:
+    # closed forms where there is one (diffuse ρ → ρL; mirror and smooth conductor → reflectivity · L;
+    # glass conserves energy → L), Mitsuba's own path tracer on the same plugins elsewhere.
+    # Compared over the pixels well inside the silhouette (radius 0.7 of 0.8); measured agreement
+    # with Mitsuba ≤ 0.15 %, noise of either mean ≈ 0.1 %.
+    n = 16
+    c = (np.arange(n) + 0.5) * 2 / n - 1
+    inner = np.hypot(*np.meshgrid(c, c)) < 0.7
+    onyx_absorption = [-math.log(x) / 0.02 for x in (0.9, 0.75, 0.5)]   # the stone defaults
+    cases = [
+        ({"type": "diffuse", "reflectance": [0.2, 0.5, 0.8]}, [0.2, 0.5, 0.8]),
+        ({"type": "mirror"}, [1.0, 1.0, 1.0]),
+        ({"type": "conductor", "reflectivity": 0.8}, [0.8, 0.8, 0.8]),
+        ({"type": "glass", "ior": 1.5}, [1.0, 1.0, 1.0]),
+        ({"type": "plastic", "reflectance": 0.4},
+         {"type": "plastic", "diffuse_reflectance": {"type": "rgb", "value": 0.4}, "int_ior": 1.49}),
+        ({"type": "conductor", "metal": "gold", "roughness": 0.2},
+         {"type": "roughconductor", "material": "Au", "distribution": "ggx", "alpha": 0.2}),
+        ({"type": "dielectric", "ior": 1.33, "roughness": 0.1},
+         {"type": "roughdielectric", "int_ior": 1.33, "distribution": "ggx", "alpha": 0.1}),
+        ({"type": "stone"},
+         ({"type": "roughdielectric", "int_ior": 1.55, "distribution": "ggx", "alpha": 0.3},
+          {"type": "homogeneous", "albedo": 0.0, "scale": max(onyx_absorption),     # RGB values must be ≤ 1
+           "sigma_t": {"type": "rgb", "value": [x / max(onyx_absorption) for x in onyx_absorption]}})),
+    ]
+    for m, expected in cases:
+        sc = _top_view([{"name": "s", "sphere": {"center": [0, 0, 0], "radius": 0.8}, "material": m}], n=n,
+                       render={"spp": 256, "max_depth": -1, "seed": 1})
+        img = render(sc, aovs=("albedo", "normal", "depth")).image.astype(np.float64)
+        assert np.all(np.isfinite(img))
+        got = img[inner].mean(0)
+        if isinstance(expected, list):
+            ref, tol = np.asarray(expected), 5e-3
+        else:
+            bsdf, medium = expected if isinstance(expected, tuple) else (expected, None)
+            ref, tol = _mitsuba_furnace_reference(bsdf, medium, n=n)[inner].mean(0), 5e-3
+        print(f"{m}: iblkit {np.round(got, 4).tolist()}, reference {np.round(ref, 4).tolist()}")
+        np.testing.assert_allclose(got, ref, rtol=tol, err_msg=str(m))
 
 
 def test_time_budget_and_aov_files(tmp_path):
