@@ -83,7 +83,7 @@ def test_rr_depth_is_unbiased_in_an_integrating_sphere():
     B = ρ L_bulb f / (1 − ρ (1 − f)) — five bounces on average at ρ = 0.8: Russian roulette matters."""
     f = (R_BULB / 1.0) ** 2
     B = RHO * L_BULB * f / (1 - RHO * (1 - f))
-    early = render(_integrating_sphere(1, spp=1024), aovs=())   # noisier: σ ≈ 0.25 % here.image.astype(np.float64)
+    early = render(_integrating_sphere(1, spp=1024), aovs=()).image.astype(np.float64)   # noisier: σ ≈ 0.25 %
     late = render(_integrating_sphere(64), aovs=()).image.astype(np.float64)
     print(f"\nintegrating sphere: B = {B:.4f}; rr_depth 1: {early.mean():.4f}, rr_depth 64: {late.mean():.4f}")
     assert early.mean() == pytest.approx(B, rel=0.01)
