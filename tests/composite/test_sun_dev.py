@@ -95,23 +95,6 @@ def test_object_mask_matches_truth(result, shoot):
     assert np.quantile(err[M > 0], 0.99) < 0.2   # edge pixels: 256 random samples per pixel
 
 
-def test_differential_is_the_plate_where_objects_do_nothing(result):
-    """Exactly (bit for bit) the plate wherever no path of the with-objects render met an object
-    (the two renders then agree to float rounding of their different kernels)."""
-    from iblkit.composite import render_difference
-    same = (render_difference(result.render_with, result.render_without) == 0).all(-1) & (result.object_mask == 0)
-    assert np.array_equal(result.composite[same], result.plate[same])
-    distant = (result.local_coverage == 0) & (result.object_mask == 0)
-    assert same[distant].all()                       # the sky and the distant scenery: all of it
-    local = result.coverage > 0
-    frac = same[local].mean()
-    print(f"\n{100 * frac:.1f} % of the local-scene pixels are bit-identical to the plate "
-          f"({result.stats['unchanged_pixels']} pixels over the frame)")
-    # the patch is the objects' surroundings: most of its pixels had at least one of their 256 paths
-    # meet an object (a real, if tiny, effect)
-    assert frac > 0.02
-
-
 def test_full_mode_reproduces_the_plate(result):
     """The chapter's full mode on the same renders: the local scene is the render itself, which
     reproduces the plate where the objects have no effect — here to float rounding, because the albedo

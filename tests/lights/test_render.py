@@ -5,7 +5,6 @@ estimated from a second seed (RMSE between two seeds / √2).
 """
 
 import numpy as np
-import pytest
 
 from iblkit.lights import export_lights, extract_sources, lights_document, median_cut_Debevec2005, threshold_regions
 from iblkit.probe import latlong_directions
