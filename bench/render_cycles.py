@@ -548,6 +548,11 @@ def verify(worker, spp, scale, tmp, seed=7):
         rows.append([k] + [f"{x:.4f}" for x in rr])
     m = img.reshape(-1, 3).mean(0) / ref_s.reshape(-1, 3).mean(0)
     rows.append(["whole frame"] + [f"{x:.4f}" for x in m])
+    (a, b), (c, d) = patches["sky"]
+    sky = img[a // scale:b // scale, c // scale:d // scale].mean((0, 1)) / \
+        ref_s[a // scale:b // scale, c // scale:d // scale].mean((0, 1))
+    # a wrong camera, environment mapping or world colour space is off by tens of per cent (data README)
+    rebuilt = bool(np.all(np.abs(sky - 1) < 0.01) and np.all(np.abs(m - 1) < 0.03))
     print_table("Patch mean ratio, Cycles rebuild / cycles_render.exr", ["patch", "R", "G", "B"], rows)
     # per-pixel z-scores against the combined σ (σ_ours ≈ σ_ref·√(4096/spp))
     z = (img - ref_s) / np.maximum(sig_s * math.sqrt(1 + 4096 / spp), 1e-9)
@@ -563,7 +568,8 @@ def verify(worker, spp, scale, tmp, seed=7):
         hit = np.abs(d - sig) <= tol
         print(f"exact-seed test: |ours − ref| = σ map (to half-float rounding) in {hit.all(-1).mean() * 100:.3f} % "
               f"of the pixels (all 3 channels); median |d − σ|/ref {np.median(np.abs(d - sig) / np.maximum(ref_s, 1e-6)):.2e}")
-    return err, expect
+    print(f"rebuild {'OK' if rebuilt else 'WRONG'}: sky within 1 % and whole frame within 3 % of cycles_render.exr")
+    return err, expect, rebuilt
 
 
 def main(argv=None):
@@ -618,8 +624,7 @@ def main(argv=None):
             print(f"Cycles (Blender {worker.hello['blender']}, CPU, {THREADS} threads) vs iblkit iblpath "
                   f"(Mitsuba {mitsuba().__version__}, {mitsuba().variant()}) on render-xcheck, {W}×{H}")
             if a.verify:
-                verify(worker, a.verify, a.scale, tmp, a.verify_seed)
-                return 0
+                return 0 if verify(worker, a.verify, a.scale, tmp, a.verify_seed)[2] else 1
             _, ref_s, sig_s, bad = _reference(a.scale)
             floor = ref_noise_floor(ref_s, sig_s, bad)
             raw = dict(spec)

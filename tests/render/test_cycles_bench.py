@@ -1,15 +1,14 @@
-"""Smoke tests of bench/render_cycles.py (the Cycles time-to-RMSE bench of issue 4).
+"""Tests of bench/render_cycles.py's pure helpers (the Cycles time-to-RMSE bench).
 
-The pure helpers are tested everywhere; the Cycles rebuild only where ``bpy`` imports (it
-is skipped cleanly otherwise): a 48×27, 64-spp render of render-xcheck must show the sky where
-``cycles_render.exr`` has it — camera, environment mapping and world colour space together.
+The Cycles rebuild itself needs ``bpy`` (Blender as a Python module, a bench-only install), which
+``make test`` never has: a test for it would always skip. The bench checks it instead and exits 1
+when the rebuild is wrong: ``python bench/render_cycles.py --verify 64 --scale 10`` (a 48×27 render
+of render-xcheck whose sky must be within 1 % and whole frame within 3 % of cycles_render.exr).
 """
 from __future__ import annotations
 
 import importlib.util
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -53,36 +52,3 @@ def test_downsample_is_a_box_mean(rc):
 
 def test_w_to_blender_is_the_readme_rotation(rc):
     assert rc.w_to_blender((1.0, 2.0, 3.0)) == (1.0, -3.0, 2.0)
-
-
-def _bpy_ok():
-    try:
-        r = subprocess.run([sys.executable, "-c", "import bpy"], capture_output=True, timeout=120, check=False)
-    except (OSError, subprocess.TimeoutExpired):
-        return False
-    return r.returncode == 0
-
-
-def test_cycles_rebuild_sky_matches_reference(rc, shared_data, tmp_path):
-    xc = shared_data / "synthetic" / "render-xcheck"
-    if not xc.is_dir():
-        pytest.skip("render-xcheck data absent")
-    if importlib.util.find_spec("bpy") is None or not _bpy_ok():
-        pytest.skip("bpy (Blender as a Python module) not importable")
-    from iblkit.io import read_image
-    w = rc.CyclesWorker(sys.executable, xc / "scene.json", 48, 27, tmp_path / "blender.log")
-    try:
-        assert "error" not in w.hello, w.hello
-        assert w.hello["normals"]["sphere_mirror"] == "smooth" and w.hello["normals"]["ground"] == "flat"
-        w.render(64, 3, tmp_path / "c.exr")
-    finally:
-        w.close()
-    assert w.p.poll() is not None                    # no Blender left running
-    img = read_image(tmp_path / "c.exr").astype(np.float64)
-    ref = rc.downsample(read_image(xc / "cycles_render.exr").astype(np.float64), 10)
-    assert img.shape == ref.shape == (27, 48, 3)
-    # rows 0–3 (0–40 at full size): sky only; 64 samples per 10×10-px area of a detailed sky
-    # leave ~0.5 % noise, a wrong mapping or camera is off by tens of per cent (data README)
-    np.testing.assert_allclose(img[:4].mean((0, 1)), ref[:4].mean((0, 1)), rtol=1e-2)
-    # the whole frame (ground, objects, sun): within a few per cent
-    np.testing.assert_allclose(img.mean((0, 1)), ref.mean((0, 1)), rtol=0.03)
