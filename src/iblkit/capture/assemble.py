@@ -62,6 +62,7 @@ def sample_stack(infos: list[FrameInfo], n_samples: int, *, seed: int = 0, grid:
     consistent = (steps >= -tol).all(axis=(1, 2))
     if consistent.sum() >= max(n_samples, 16):
         cand = cand[consistent]
+    n_samples = min(n_samples, len(cand))      # a small image: every candidate pixel, not more
     out = np.empty((n_samples, len(infos), C))
     for c in range(C):
         idx = sample_pixels_stratified(cand[:, mid, c], n_samples, 0, f0.max_code, rng)
