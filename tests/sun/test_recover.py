@@ -19,7 +19,9 @@ SUN_DEV = "synthetic/sun-dev"
 def analytic_case(diameter=0.53, n=256, m=128, sun=(5.0e4, 4.6e4, 4.0e4), env=(1.0, 0.9, 1.2),
                   direction=(0.45, 0.6, 0.66), clip=50.0, saturates_above=2e-3):
     """A constant environment plus a disk sun, clipped where it covers more than ``saturates_above`` of
-    a pixel (recorded, partly covered, below), and the exact white sphere (D_complete) it makes."""
+    a pixel (recorded, partly covered, below), and the exact white sphere (D_complete) it makes.
+
+    Built with the solver's own disk model; test_independent_reference.py builds both without it."""
     s = np.asarray(direction, float)
     s /= np.linalg.norm(s)
     sun = np.asarray(sun, float) * (0.53 / diameter) ** 2   # keep the sun's irradiance similar
