@@ -46,7 +46,7 @@ def test_exif_time_fnumber_iso(tmp_path):
 
 def test_exif_from_tiff_written_elsewhere(tmp_path):
     # a camera/raw-converter TIFF: ExposureTime (33434), FNumber (33437), ISO (34855) as tifffile writes them
-    tifffile = pytest.importorskip("tifffile")
+    import tifffile
     a = (np.random.default_rng(0).random((8, 8, 3)) * 30000).astype(np.uint16)
     for name, t, n, iso in (("a.tif", (1, 250), (8, 1), 100), ("b.tif", (1, 1000), (4, 1), 200)):
         tifffile.imwrite(tmp_path / name, a, extratags=[(33434, "2I", 1, t, True), (33437, "2I", 1, n, True),

@@ -52,7 +52,7 @@ def test_debevec1997_recovers_a_known_camera(stack8):
 def test_robertson2003_agrees_with_opencv(stack8):
     # OpenCV's CalibrateRobertson is an independent implementation of the same iteration; on quantised data
     # both converge to the same rippled curve (±0.5 in ln exposure here), which is the method, not a bug
-    cv2 = pytest.importorskip("cv2")
+    import cv2
     X, times, frames = stack8
     S = np.stack(frames, axis=2).reshape(-1, len(times), 3).astype(float)  # every pixel, as OpenCV uses
     R = robertson2003_response(S, times, 255, monotonic=False)

@@ -133,7 +133,7 @@ def test_memorial_debevec_and_robertson_agree(memorial, shared_data):
 def test_memorial_map_agrees_with_opencv_debevec(memorial, shared_data):
     # OpenCV's CalibrateDebevec + MergeDebevec: an independent implementation of the same paper (own sampling,
     # own weights); the two log radiance maps must agree up to one scale
-    cv2 = pytest.importorskip("cv2")
+    import cv2
     d = shared_data / "real" / "memorial-stack"
     files = sorted(glob.glob(str(d / "memorial*.png")))
     imgs = [cv2.imread(f) for f in files]

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-tifffile = pytest.importorskip("tifffile")
-pytest.importorskip("rawpy")
+import tifffile  # noqa: E402
+import rawpy  # noqa: E402,F401
 
 from iblkit.io import load_image, read_header  # noqa: E402
 

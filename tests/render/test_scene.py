@@ -434,7 +434,7 @@ def test_probe_formats_light_alike():
 def test_lights_json_written_by_the_lights_stage(tmp_path):
     # median cut (iblkit.lights) of a smooth map → lights.json → the renderer: a white diffuse
     # sphere lit by 64 disks matches the sphere lit by the map itself to the light set's accuracy
-    lights = pytest.importorskip("iblkit.lights")
+    import iblkit.lights as lights
     from iblkit import probe
     d = probe.latlong_directions(32, 64)
     env = (0.5 + 0.4 * np.maximum(d[..., 1:2], 0) + 0.3 * np.maximum(d[..., 0:1], 0) * [1, 0.6, 0.3]).astype(
