@@ -178,7 +178,7 @@ def test_cli_debevec_with_response_files_and_align(tmp_path, capsys):
         write_image(tmp_path / f"j{k}.png", v)
         paths.append(str(tmp_path / f"j{k}.png"))
     rc = main(["assemble", *paths, "--times", "1,1/4,1/16,1/64", "--out", str(tmp_path / "o.hdr"), "--align",
-               "--save-response", str(tmp_path / "r.json"), "--plot-response", str(tmp_path / "r.png"), "--json"])
+               "--response", "debevec", "--save-response", str(tmp_path / "r.json"), "--plot-response", str(tmp_path / "r.png"), "--json"])
     s = json.loads(capsys.readouterr().out)
     assert rc == 0 and s["method"] == "debevec1997"
     assert np.abs(np.array(s["offsets"])).max() <= 1  # a registered stack: MTB finds ≤ 1 px (clipped frames)

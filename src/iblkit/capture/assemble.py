@@ -14,12 +14,12 @@ import numpy as np
 
 from iblkit.capture.frames import KIND_FLOAT, KIND_INTEGER, FrameInfo, read_frame_pixels, stack_info
 from iblkit.capture.merge import HDRResult, merge_debevec1997, merge_linear, merge_robertson2003
-from iblkit.capture.response import (Response, debevec1997_response, load_response, robertson2003_response,
-                                     sample_pixels_stratified)
+from iblkit.capture.response import (Response, debevec1997_response, load_response, noise_aware_response,
+                                     robertson2003_response, sample_pixels_stratified)
 from iblkit.errors import IblkitError
 from iblkit.progress import progress
 
-RESPONSES = ("auto", "linear", "debevec", "robertson")
+RESPONSES = ("auto", "linear", "debevec", "noise-aware", "robertson")
 
 
 def sample_stack(infos: list[FrameInfo], n_samples: int, *, seed: int = 0, grid: int | None = None,
@@ -72,45 +72,57 @@ def sample_stack(infos: list[FrameInfo], n_samples: int, *, seed: int = 0, grid:
 def _resolve_response(infos, response, lam, n_samples, seed, offsets):
     """→ (method, Response | None)."""
     f0 = infos[0]
+    def kind(resp):
+        if resp.method == "robertson2003":
+            return "robertson"
+        return "noise-aware" if resp.noise is not None else "debevec"
+
     if isinstance(response, Response):
-        return ("robertson" if response.method == "robertson2003" else "debevec"), response
+        return kind(response), response
     r = str(response)
     if r not in RESPONSES:
         if os.path.exists(r) or r.endswith(".json"):
             resp = load_response(r)
-            return ("robertson" if resp.method == "robertson2003" else "debevec"), resp
-        raise IblkitError(f"unknown response {r!r}", hint="use linear, debevec, robertson or a response .json file")
+            return kind(resp), resp
+        raise IblkitError(f"unknown response {r!r}",
+                          hint="use linear, noise-aware, debevec, robertson or a response .json file")
     if r == "auto":
-        r = "debevec" if (f0.kind == KIND_INTEGER and f0.bits <= 8) else "linear"
+        r = "noise-aware" if (f0.kind == KIND_INTEGER and f0.bits <= 8) else "linear"
     if r == "linear":
         return "linear", None
     if any(fi.kind == KIND_FLOAT for fi in infos):
         raise IblkitError(f"--response {r}: float frames are linear already", path=f0.path,
                           hint="use --response linear for OpenEXR/HDR/PFM frames")
     levels = min(int(f0.max_code) + 1, 1024)
-    if r == "debevec" and not (np.isfinite(lam) and lam >= 0):
-        raise IblkitError(f"the smoothness λ must be a finite number ≥ 0, got {lam}", hint="e.g. --lambda 10")
+    if r in ("debevec", "noise-aware") and lam is not None and not (np.isfinite(lam) and lam >= 0):
+        raise IblkitError(f"the smoothness λ must be a finite number ≥ 0, got {lam}",
+                          hint="leave --lambda out (cross-validated), or e.g. --lambda 0.01")
+    samples_given = n_samples is not None
     if n_samples is None:
         # Debevec & Malik: N(P−1) > (Z_max − Z_min); twice that, and at least 100
         n_samples = max(100, int(np.ceil(2 * levels / max(1, len(infos) - 1))))
     else:
         # Debevec: N(P−1) > L − 1, fewer leave the solve underdetermined; Robertson takes ≥ 10⁴ anyway
-        n_min = levels // max(1, len(infos) - 1) + 1 if r == "debevec" else 1
+        n_min = levels // max(1, len(infos) - 1) + 1 if r in ("debevec", "noise-aware") else 1
         if int(n_samples) != n_samples or n_samples < n_min:
             raise IblkitError(f"{n_samples} samples cannot determine a {levels}-level response from "
                               f"{len(infos)} frames" + (f" (Debevec & Malik: N·(P−1) > {levels - 1})"
-                                                         if r == "debevec" else ""),
+                                                         if r != "robertson" else ""),
                               hint=f"use --samples {2 * n_min} or more, or leave it out (automatic)")
         n_samples = int(n_samples)
-    samples = sample_stack(infos, n_samples if r == "debevec" else max(n_samples, 10000), seed=seed,
-                           offsets=offsets)
     ex = [fi.exposure for fi in infos]
-    if r == "debevec":
-        return "debevec", debevec1997_response(samples, ex, f0.max_code, lam=lam)
+    if r in ("debevec", "noise-aware"):
+        from iblkit.capture.response_fit import sample_stack_by_code
+        # every (frame, code) pair that occurs gets samples: per level, --samples spread over the levels
+        per_level = max(1, int(np.ceil(n_samples / levels))) if samples_given else 2
+        samples = sample_stack_by_code(infos, per_level, seed=seed, offsets=offsets)
+        fn = debevec1997_response if r == "debevec" else noise_aware_response
+        return r, fn(samples, ex, f0.max_code, lam=lam)
+    samples = sample_stack(infos, max(n_samples, 10000), seed=seed, offsets=offsets)
     return "robertson", robertson2003_response(samples, ex, f0.max_code)
 
 
-def assemble_hdr(frames, times=None, *, response="auto", lam: float = 10.0, samples: int | None = None,
+def assemble_hdr(frames, times=None, *, response="auto", lam: float | None = None, samples: int | None = None,
                  saturation=None, black=0.0, gain: float = 1.0, read_noise: float = 2.0, weights: str = "shot",
                  align: bool = False, scale=None, seed: int = 0) -> HDRResult:
     """Assemble an HDR radiance map from a bracketed stack.
@@ -119,10 +131,11 @@ def assemble_hdr(frames, times=None, *, response="auto", lam: float = 10.0, samp
         included) or :class:`FrameInfo` records (e.g. from
         :func:`iblkit.capture.frames_from_arrays`).
     times : exposure times in seconds, one per frame (overrides EXIF).
-    response : ``"auto"`` (linear for RAW/16-bit/float, Debevec for 8-bit),
-        ``"linear"``, ``"debevec"`` (recover with Debevec & Malik 1997, smoothness
-        *lam*, *samples* pixels), ``"robertson"``, a :class:`Response`, or the path
-        of a response file.
+    response : ``"auto"`` (linear for RAW/16-bit/float, noise-aware for 8-bit),
+        ``"linear"``, ``"noise-aware"`` (the Debevec–Malik curve plus the measured code
+        noise, merged with inverse-variance weights), ``"debevec"`` (Debevec & Malik 1997
+        curve and hat-weighted merge; smoothness *lam*, None: cross-validated; about
+        *samples* pixels), ``"robertson"``, a :class:`Response`, or the path of a response file.
     saturation : clipping level in code values (scalar or per channel), else read
         from the data; black : black level (code values) subtracted first.
     gain, read_noise, weights : noise model of linear data (e⁻/DN, DN) and ``"shot"`` (one pass,
@@ -148,8 +161,9 @@ def assemble_hdr(frames, times=None, *, response="auto", lam: float = 10.0, samp
     if method == "linear":
         res = merge_linear(infos, saturation=saturation, black=black, gain=gain, read_noise=read_noise,
                            weights=weights, offsets=offsets)
-    elif method == "debevec":
-        res = merge_debevec1997(infos, resp, saturation=saturation, black=black, offsets=offsets)
+    elif method in ("debevec", "noise-aware"):
+        res = merge_debevec1997(infos, resp, saturation=saturation, black=black, offsets=offsets,
+                                weights="noise" if method == "noise-aware" else "hat")
     else:
         res = merge_robertson2003(infos, resp, saturation=saturation, black=black, offsets=offsets)
     if scale is not None:

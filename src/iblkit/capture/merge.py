@@ -476,25 +476,68 @@ def _check_response(infos, response: Response, C: int):
         raise IblkitError(f"response has {response.channels} channels, frames have {C}")
 
 
-def merge_debevec1997(infos: list[FrameInfo], response: Response, *, saturation=None, black=0.0,
-                      offsets=None) -> HDRResult:
-    """Debevec & Malik 1997, eq. 6: ln X = Σ_j w(z_j)(g(z_j) − ln e_j) / Σ_j w(z_j), hat weight w.
+def _black_with_response(blk, response: Response, C: int) -> np.ndarray:
+    """The black level used: the larger of the one given and the response's black floor, per channel."""
+    if response.black is None:
+        return blk
+    rb = _per_channel(response.black, C, "response black level") if response.channels == C else \
+        np.repeat(np.max(response.black), C)
+    return np.maximum(blk, rb)
 
-    g = ln f⁻¹ from *response*; the hat runs from the black level to the
-    per-channel saturation level (0 at both). Returns X = exp(ln X), float32.
+
+def merge_weight_tables(response: Response, blk, sat, n_codes: int, weights: str) -> np.ndarray:
+    """Per-code merge weights (C, n_codes) in [0, 1], 0 at and below black and at and above saturation.
+
+    ``"hat"``: Debevec & Malik's hat. ``"noise"``: the inverse variance 1/(g'(z) σ_z(z))² of a sample's log
+    exposure, with σ_z the code noise the response measured (:func:`iblkit.capture.noise_aware_response`).
     """
+    from iblkit.capture.response_fit import inverse_variance_levels
+    C = len(blk)
+    z = np.arange(n_codes, dtype=np.float64)
+    out = np.zeros((C, n_codes))
+    g_all = response.lut(n_codes, log=True)
+    if weights == "noise":
+        if response.noise is None:
+            raise IblkitError("noise-aware merge weights need a response that measured the code noise",
+                              hint="recover it with --response noise-aware, or merge with the hat weights")
+        n_all = np.stack([np.interp(z, response.codes(), s) for s in np.asarray(response.noise, np.float64)])
+    for c in range(C):
+        k = c if response.channels == C else 0
+        if weights == "noise":
+            out[c] = inverse_variance_levels(g_all[k], n_all[k], blk[c], sat[c])
+        else:
+            out[c] = weight_hat(z, blk[c], sat[c]) / (0.5 * (sat[c] - blk[c]))
+    return out
+
+
+def merge_debevec1997(infos: list[FrameInfo], response: Response, *, saturation=None, black=0.0,
+                      offsets=None, weights: str = "hat") -> HDRResult:
+    """Debevec & Malik 1997, eq. 6: ln X = Σ_j w(z_j)(g(z_j) − ln e_j) / Σ_j w(z_j).
+
+    g = ln f⁻¹ from *response*. *weights*: ``"hat"`` (Debevec & Malik's, from the
+    black level to the per-channel saturation level, 0 at both) or ``"noise"``
+    (inverse variance of each sample's log exposure, from the code noise measured
+    with the response: :func:`merge_weight_tables`). The black level is the larger
+    of *black* and the response's black floor. Returns X = exp(ln X), float32.
+    """
+    if weights not in ("hat", "noise"):
+        raise IblkitError(f"unknown merge weights {weights!r} (hat or noise)")
     C = 3 if infos[0].channels >= 3 else 1
     _check_response(infos, response, C)
-    blk = _per_channel(black, C, "black level")
-    g_all = response.lut(int(infos[0].max_code) + 1, log=True)
+    blk = _black_with_response(_per_channel(black, C, "black level"), response, C)
+    n_codes = int(infos[0].max_code) + 1
+    g_all = response.lut(n_codes, log=True)
     e_min = min(fi.exposure for fi in infos)
+    cache = {}
 
     def tables(fi, sat, longest, shortest):
-        z = np.arange(g_all.shape[1], dtype=np.float64)
+        z = np.arange(n_codes, dtype=np.float64)
+        if "w" not in cache:
+            cache["w"] = merge_weight_tables(response, blk, sat, n_codes, weights)
         w_l, wx_l = [], []
         for c in range(C):
             g = g_all[c if response.channels == C else 0]
-            w = weight_hat(z, blk[c], sat[c]) / (0.5 * (sat[c] - blk[c]))
+            w = cache["w"][c].copy()
             x = g - np.log(fi.exposure)
             w, wx = _fallback_weights(w, x, z, sat[c], longest, shortest, np.interp(sat[c], z, g) - np.log(e_min))
             w_l.append(w)
@@ -502,7 +545,9 @@ def merge_debevec1997(infos: list[FrameInfo], response: Response, *, saturation=
         return np.array(w_l), np.array(wx_l)
 
     rad, never, sat, stats = _stream(infos, saturation, blk, tables, None, log_domain=True, offsets=offsets)
-    return HDRResult(rad, never, infos, sat, blk, "debevec1997", response, offsets, stats)
+    stats["weights"] = weights
+    return HDRResult(rad, never, infos, sat, blk, "noise-aware" if weights == "noise" else "debevec1997",
+                     response, offsets, stats)
 
 
 def merge_robertson2003(infos: list[FrameInfo], response: Response, *, saturation=None, black=0.0,
@@ -514,7 +559,7 @@ def merge_robertson2003(infos: list[FrameInfo], response: Response, *, saturatio
     """
     C = 3 if infos[0].channels >= 3 else 1
     _check_response(infos, response, C)
-    blk = _per_channel(black, C, "black level")
+    blk = _black_with_response(_per_channel(black, C, "black level"), response, C)
     I_all = response.lut(int(infos[0].max_code) + 1, log=False)
     e_min = min(fi.exposure for fi in infos)
     e_max = max(fi.exposure for fi in infos)

@@ -27,14 +27,20 @@ class Response:
 
     exposure : float64 (C, L): relative exposure f⁻¹ at each code level (1 at the middle level).
     max_code : the code value of the last level (255 for 8-bit, 65535 for 16-bit).
-    method : ``"debevec1997"``, ``"robertson2003"``, ``"linear"``, or what a file says.
-    params : how it was made (λ, samples, iterations …), kept in the file.
+    method : ``"debevec1997"``, ``"ml"``, ``"robertson2003"``, ``"linear"``, or what a file says.
+    params : how it was made (λ, samples, iterations, frame consistency …), kept in the file.
+    black : (C,) code value at or below which codes carry no exposure information (the camera's black
+        floor), or None; the merges give those codes weight 0.
+    noise : (C, L) standard deviation of the code at each level (code values), or None; with it the
+        merge can use inverse-variance weights.
     """
 
     exposure: np.ndarray
     max_code: float
     method: str = "unknown"
     params: dict = field(default_factory=dict)
+    black: np.ndarray | None = None
+    noise: np.ndarray | None = None
 
     @property
     def levels(self) -> int:
@@ -183,39 +189,91 @@ def debevec1997_gsolve(Z: np.ndarray, log_t: np.ndarray, lam: float, levels: int
     return x[:n], x[n:]
 
 
-def debevec1997_response(samples: np.ndarray, exposures, max_code: float, *, lam: float = 10.0,
-                         levels: int | None = None, monotonic: bool = True, max_doublings: int = 12) -> Response:
-    """Recover the camera response with Debevec & Malik 1997 from sampled pixels.
+def _levels_black_sat(samples, max_code, L, black, saturation):
+    """Per-channel black floor and saturation in levels (detected from the samples where not given)."""
+    from iblkit.capture.response_fit import detect_black_floor
+    C = samples.shape[2]
+    short = int(np.argmin(samples.reshape(-1, samples.shape[1], C).mean(axis=(0, 2))))
+    Zq = np.clip(np.rint(samples * ((L - 1) / max_code)), 0, L - 1).astype(np.int64)
+    if black is None:
+        blk = np.array([detect_black_floor(Zq[:, short, c], L) for c in range(C)])
+    else:
+        blk = np.broadcast_to(np.asarray(black, np.float64) * ((L - 1) / max_code), (C,)).copy()
+    if saturation is None:
+        sat = np.full(C, float(L - 1))
+    else:
+        sat = np.broadcast_to(np.asarray(saturation, np.float64) * ((L - 1) / max_code), (C,)).copy()
+    return Zq, blk, sat
 
-    samples : (N, P, C) code values of N pixels in P frames (any order of frames).
-    exposures : (P,) exposure time (relative exposure) of each frame.
-    lam : smoothness λ of eq. 3 (in units of the hat weight, which peaks at (L−1)/2).
-    levels : number of code levels L solved for (default: max_code + 1 up to 1024).
-    monotonic : a response must increase; where the solve with λ gives a curve
-        that decreases somewhere (noisy toe or shoulder of 8-bit data), λ is
-        doubled until it does not (at most *max_doublings* times). The λ used is
-        ``params["lambda_used"]``; ``params["lambda"]`` is the one asked for.
-    """
+
+def _recover(samples, exposures, max_code, method, *, lam, levels, black, saturation, monotonic, noise_aware):
+    from iblkit.capture.response_fit import recover_channel
     samples = np.asarray(samples, dtype=np.float64)
+    if samples.ndim == 2:
+        samples = samples[:, :, None]
     t = np.asarray(exposures, dtype=np.float64)
     L = int(levels or min(int(max_code) + 1, 1024))
-    Zq = np.clip(np.rint(samples * ((L - 1) / max_code)), 0, L - 1).astype(np.int64)
-    w = weight_hat(np.arange(L), 0, L - 1)
-    gs, used = [], []
-    for c in range(samples.shape[2]):
-        lam_c = lam
-        for _ in range(max_doublings + 1):
-            g, _ = debevec1997_gsolve(Zq[:, :, c], np.log(t), lam_c, L, w)
-            if not monotonic or np.all(np.diff(g) >= 0):
-                break
-            lam_c *= 2.0
-        gs.append(g)
-        used.append(lam_c)
-    g = np.array(gs)
+    Zq, blk, sat = _levels_black_sat(samples, max_code, L, black, saturation)
+    from threadpoolctl import threadpool_limits
+    # hundreds of small (L × L) solves: BLAS threads only fight over them (10–100× slower on a busy machine)
+    with threadpool_limits(limits=1, user_api="blas"):
+        out = [recover_channel(Zq[:, :, c], np.log(t), L, blk[c], sat[c], lam=lam, noise_aware=noise_aware,
+                               monotonic=monotonic) for c in range(samples.shape[2])]
+    g = np.array([o["g"] for o in out])
     g -= g[:, L // 2: L // 2 + 1]
-    return Response(np.exp(g), float(max_code), "debevec1997",
-                    {"lambda": lam, "lambda_used": used, "samples": int(samples.shape[0]),
-                     "frames": int(samples.shape[1])})
+    to_code = max_code / (L - 1)
+    params = {"lambda": lam if lam is not None else "cross-validated", "lambda_used": [o["lam"] for o in out],
+              "samples": int(samples.shape[0]), "frames": int(samples.shape[1]),
+              "black_level": (blk * to_code).tolist(),
+              "consistency": [o["consistency"] for o in out],
+              "exposures": t.tolist()}
+    if lam is None:
+        params["cv_mse_codes"] = [o["cv_mse_codes"] for o in out]
+    if any(o.get("monotonised") for o in out):
+        params["monotonised"] = [bool(o.get("monotonised")) for o in out]
+    noise = np.array([o["sigma_codes"] for o in out]) * to_code if noise_aware else None
+    return Response(np.exp(g), float(max_code), method, params, black=blk * to_code, noise=noise)
+
+
+def debevec1997_response(samples: np.ndarray, exposures, max_code: float, *, lam: float | None = None,
+                         levels: int | None = None, black=None, saturation=None, monotonic: bool = True) -> Response:
+    """Recover the camera response with Debevec & Malik 1997 (eq. 3) from sampled pixels.
+
+    Solved as in :mod:`iblkit.capture.response_fit`: per-pixel unknowns
+    eliminated, hat-weighted data term, smoothness of ∂²g/∂u² with u the
+    log-odds of the code (power-law toes are not penalised), λ by
+    leave-one-frame-out cross-validation, codes at or below the black floor
+    censored.
+
+    samples : (N, P, C) code values of N pixels in P frames (any order of frames);
+        best taken with :func:`iblkit.capture.response_fit.sample_stack_by_code`.
+    exposures : (P,) exposure time (relative exposure) of each frame.
+    lam : smoothness λ relative to the data matrix's mean diagonal; None (default):
+        chosen by cross-validation (``params["cv_mse_codes"]`` holds the curve).
+    black : code value of the black floor (scalar or per channel); None: detected
+        where the shortest frame's dark pixels pile up. saturation : likewise, None: the top code.
+    monotonic : project the curve on non-decreasing ones (weighted by sample counts) if it is not.
+    ``params["consistency"]`` holds per channel :func:`~iblkit.capture.response_fit.frame_consistency`.
+    """
+    return _recover(samples, exposures, max_code, "debevec1997", lam=lam, levels=levels, black=black,
+                    saturation=saturation, monotonic=monotonic, noise_aware=False)
+
+
+def noise_aware_response(samples: np.ndarray, exposures, max_code: float, *, lam: float | None = None,
+                         levels: int | None = None, black=None, saturation=None, monotonic: bool = True) -> Response:
+    """The Debevec–Malik curve of :func:`debevec1997_response` plus the measured code noise (method ``"noise-aware"``).
+
+    The standard deviation σ_z of the code at each level is measured from the
+    residuals of each frame's codes predicted from the other frames
+    (:func:`iblkit.capture.response_fit.code_noise`) and kept in
+    ``Response.noise`` (code values, (C, L)); :func:`iblkit.capture.merge_debevec1997`
+    with ``weights="noise"`` then weighs each sample by the inverse variance
+    1/(g'(z) σ_z(z))² of its log exposure — the maximum-likelihood merge under
+    Gaussian noise (Robertson, Borman & Stevenson 2003's principle, with the
+    noise measured instead of a fixed w(z)).
+    """
+    return _recover(samples, exposures, max_code, "noise-aware", lam=lam, levels=levels, black=black,
+                    saturation=saturation, monotonic=monotonic, noise_aware=True)
 
 
 # ---------------------------------------------------------------------------

@@ -17,10 +17,15 @@ def register(sub) -> None:
     p.add_argument("--times", help="exposure times in file order, e.g. 1/60,1/250,1/1000 (overrides EXIF), "
                                    "or @file.txt with one time per line")
     p.add_argument("--response", default="auto",
-                   help="linear, debevec, robertson, or a response .json file (default: linear for RAW/16-bit/"
-                        "float frames, debevec for 8-bit)")
-    p.add_argument("--lambda", dest="lam", type=float, default=10.0,
-                   help="smoothness λ of the Debevec-Malik solve (default 10; raised until monotonic)")
+                   help="linear, noise-aware, debevec, robertson, or a response .json file. Default: linear for "
+                        "RAW/16-bit/float frames, noise-aware for 8-bit. Use noise-aware for 8-bit JPEG/PNG "
+                        "brackets (Debevec-Malik curve, measured code noise, inverse-variance merge: lowest "
+                        "error on our synthetic stacks); debevec for the classic hat-weighted merge (same "
+                        "curve) or to compare with other tools; robertson only to reproduce Robertson et al. "
+                        "2003; linear for RAW, linear TIFF and float frames")
+    p.add_argument("--lambda", dest="lam", type=float, default=None,
+                   help="smoothness λ of the Debevec-Malik solve, relative to the data term (default: chosen "
+                        "by cross-validation across frames)")
     p.add_argument("--samples", type=int, help="pixels sampled for response recovery (default: from the stack)")
     p.add_argument("--save-response", help="write the camera response used to this .json")
     p.add_argument("--plot-response", help="plot the camera response used to this .png")
