@@ -69,7 +69,7 @@ def sample_stack(infos: list[FrameInfo], n_samples: int, *, seed: int = 0, grid:
     return out
 
 
-def _resolve_response(infos, response, lam, n_samples, seed, offsets):
+def _resolve_response(infos, response, lam, n_samples, seed, offsets, black=0.0):
     """→ (method, Response | None)."""
     f0 = infos[0]
     def kind(resp):
@@ -112,12 +112,14 @@ def _resolve_response(infos, response, lam, n_samples, seed, offsets):
         n_samples = int(n_samples)
     ex = [fi.exposure for fi in infos]
     if r in ("debevec", "noise-aware"):
-        from iblkit.capture.response_fit import sample_stack_by_code
+        from iblkit.capture.response_fit import sample_stack_by_code, stack_black_floor
         # every (frame, code) pair that occurs gets samples: per level, --samples spread over the levels
         per_level = max(1, int(np.ceil(n_samples / levels))) if samples_given else 2
         samples = sample_stack_by_code(infos, per_level, seed=seed, offsets=offsets)
+        C = samples.shape[2]
+        floor = np.maximum(stack_black_floor(infos), np.broadcast_to(np.asarray(black, np.float64), (C,)))
         fn = debevec1997_response if r == "debevec" else noise_aware_response
-        return r, fn(samples, ex, f0.max_code, lam=lam)
+        return r, fn(samples, ex, f0.max_code, lam=lam, black=floor)
     samples = sample_stack(infos, max(n_samples, 10000), seed=seed, offsets=offsets)
     return "robertson", robertson2003_response(samples, ex, f0.max_code)
 
@@ -157,7 +159,7 @@ def assemble_hdr(frames, times=None, *, response="auto", lam: float | None = Non
     if align:
         from iblkit.capture.align import ward2003_align_stack
         offsets = ward2003_align_stack(infos)
-    method, resp = _resolve_response(infos, response, lam, samples, seed, offsets)
+    method, resp = _resolve_response(infos, response, lam, samples, seed, offsets, black)
     if method == "linear":
         res = merge_linear(infos, saturation=saturation, black=black, gain=gain, read_noise=read_noise,
                            weights=weights, offsets=offsets)

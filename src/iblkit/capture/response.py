@@ -354,7 +354,9 @@ def save_response(path: str | os.PathLike, response: Response) -> None:
     Format ``{"format": "iblkit-response", "version": 1, "method": …, "max_code": …,
     "levels": L, "channels": ["R", "G", "B"], "exposure": [[…L values…] per channel],
     "params": {…}}``, where ``exposure`` is the relative exposure f⁻¹ at each of
-    the L code levels evenly spaced over [0, max_code].
+    the L code levels evenly spaced over [0, max_code]. Optional: ``"black"``
+    (code value of the black floor per channel) and ``"noise"`` (standard
+    deviation of the code at each level, code values, per channel).
     """
     from iblkit.io import write_json
     names = ["R", "G", "B"] if response.channels == 3 else [f"C{k}" for k in range(response.channels)]
@@ -362,6 +364,10 @@ def save_response(path: str | os.PathLike, response: Response) -> None:
            "max_code": response.max_code, "levels": response.levels, "channels": names,
            "exposure": np.asarray(response.exposure, dtype=np.float64).tolist(),
            "params": response.params}
+    if response.black is not None:
+        doc["black"] = np.asarray(response.black, dtype=np.float64).tolist()
+    if response.noise is not None:
+        doc["noise"] = np.asarray(response.noise, dtype=np.float64).tolist()
     write_json(path, doc, indent=1)
 
 
@@ -382,26 +388,61 @@ def load_response(path: str | os.PathLike) -> Response:
     if (x < 0).any() or (np.diff(x, axis=1) < 0).mean() > 0.05:
         raise IblkitError("response is negative or not increasing", path=path,
                           hint="recover it again with a larger --lambda")
-    return Response(x, max_code, str(doc.get("method", "file")), dict(doc.get("params") or {}))
+    extra = {}
+    for key, shape in (("black", (x.shape[0],)), ("noise", x.shape)):
+        if doc.get(key) is None:
+            continue
+        try:
+            v = np.asarray(doc[key], dtype=np.float64)
+        except (TypeError, ValueError):
+            v = np.zeros(0)
+        if v.shape != shape or not np.isfinite(v).all() or (v < 0).any():
+            raise IblkitError(f"response '{key}' must be {shape} finite values ≥ 0, got shape {v.shape}", path=path)
+        extra[key] = v
+    return Response(x, max_code, str(doc.get("method", "file")), dict(doc.get("params") or {}), **extra)
 
 
 def plot_response(path: str | os.PathLike, response: Response, title: str | None = None) -> None:
-    """Plot ln f⁻¹(z) against code value z per channel (as Debevec & Malik's Fig. 2) to a PNG (atomic)."""
+    """Plot the response to a PNG (atomic): ln f⁻¹(z) against code value z per channel (as Debevec & Malik's
+    Fig. 2), and, where the response carries it (``params["consistency"]``), the frame consistency: for each
+    frame, the RMS difference in stops between its radiance and the other frames' (see
+    :func:`iblkit.capture.response_fit.frame_consistency`), against the frame's exposure.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from iblkit.io import atomic_output
 
     colours = ["tab:red", "tab:green", "tab:blue"] if response.channels == 3 else ["k"]
-    fig, ax = plt.subplots(figsize=(5, 4), dpi=100)
+    cons = response.params.get("consistency") if isinstance(response.params, dict) else None
+    times = response.params.get("exposures") if isinstance(response.params, dict) else None
+    panels = 2 if cons and times else 1
+    fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 4), dpi=100, squeeze=False)
+    ax = axes[0, 0]
     g = response.log_exposure()
     z = response.codes()
     for c in range(response.channels):
         ax.plot(g[c], z, color=colours[c % len(colours)], lw=1.2)
+        if response.black is not None:
+            ax.axhline(np.atleast_1d(response.black)[min(c, np.size(response.black) - 1)],
+                       color=colours[c % len(colours)], lw=0.6, ls=":")
     ax.set_xlabel("log exposure  ln f⁻¹(z)")
-    ax.set_ylabel("code value z")
+    ax.set_ylabel("code value z  (dotted: black floor)" if response.black is not None else "code value z")
     ax.set_title(title or f"camera response ({response.method})")
     ax.grid(alpha=0.3)
+    if panels == 2:
+        ax = axes[0, 1]
+        t = np.asarray(times, dtype=np.float64)
+        for c, cc in enumerate(cons[: response.channels]):
+            st = np.asarray(cc["rms_stops"], dtype=np.float64)
+            ax.plot(t, st, "o-", ms=3, color=colours[c % len(colours)], lw=1,
+                    label=f"all frames: {cc['rms_stops_all']:.3f} stops, {cc['rms_codes_all']:.2f} codes")
+        ax.set_xscale("log", base=2)
+        ax.set_xlabel("exposure of the frame")
+        ax.set_ylabel("RMS vs the other frames (stops)")
+        ax.set_title("frame consistency (lower is better)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
     fig.tight_layout()
     with atomic_output(path, suffix=".png") as tmp:
         fig.savefig(tmp, format="png")

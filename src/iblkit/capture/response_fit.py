@@ -107,8 +107,8 @@ def detect_black_floor(Z_short: np.ndarray, levels: int, min_fraction: float = 0
     m = int(np.argmax(h[1:q])) + 1
     # a pile: many pixels, far more than a few levels further up (a smooth histogram of dark scene
     # content is no floor), and not a noise tail of a larger pile at level 0 (the format's black)
-    above = h[m + 3: m + 3 + max(3, levels // 64)]
-    if h[m] < min_fraction * z.size or h[0] >= h[m] or (above.size and h[m] < 5.0 * above.max()):
+    above = h[m + 4: m + 4 + max(4, levels // 64)]
+    if h[m] < min_fraction * z.size or h[0] >= h[m] or (above.size and h[m] < 3.0 * above.max()):
         return 0.0
     below = np.arange(1, m)
     n_below = h[1:m].sum()
@@ -441,6 +441,20 @@ def recover_channel(Z, log_t, levels: int, black: float, sat: float, *, lam=None
     info.update(g=g, lam=lam_used, weights=a_level, ref=ref,
                 consistency=frame_consistency(g, Z, log_t, a_level, valid))
     return info
+
+
+def stack_black_floor(infos, offsets=None) -> np.ndarray:
+    """Per-channel black floor (code values) of a stack: :func:`detect_black_floor` on every pixel of its
+    shortest frame, (C,)."""
+    from iblkit.capture.frames import read_frame_pixels
+    f0 = infos[0]
+    C = 3 if f0.channels >= 3 else 1
+    short = infos[int(np.argmin([fi.exposure for fi in infos]))]
+    px = read_frame_pixels(short)[:, :, :C]
+    L = min(int(f0.max_code) + 1, 1024)
+    scale = (L - 1) / f0.max_code
+    lev = np.rint(px.reshape(-1, C) * scale).astype(np.int64) if L != f0.max_code + 1 else px.reshape(-1, C)
+    return np.array([detect_black_floor(lev[:, c], L) for c in range(C)]) / scale
 
 
 def sample_stack_by_code(infos, per_level: int = 2, *, seed: int = 0, offsets=None,
