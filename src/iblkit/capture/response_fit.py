@@ -43,6 +43,8 @@ stops off the true curve instead of 0.01–0.03 on the synthetic stacks.
 from __future__ import annotations
 
 import numpy as np
+# loaded with this module, so that the BLAS-thread limit set around the solves applies to its LAPACK too
+from scipy.linalg import cho_factor, cho_solve
 
 #: λ grid of the cross-validation: the weight of the smoothness term relative to the data term (λ = 1:
 #: equal traces of the two matrices)
@@ -196,17 +198,26 @@ def smoothness_matrix(levels: int, black: float, sat: float) -> tuple[np.ndarray
 
 
 def _solve(A, b, S, lams, ref: int) -> np.ndarray:
-    """g (n_λ, L) minimising g·(A + λ (tr A / tr S) S)·g − 2 b·g with g[ref] = 0, for each λ (batched LAPACK)."""
+    """g (n_λ, L) minimising g·(A + λ (tr A / tr S) S)·g − 2 b·g with g[ref] = 0, for each λ.
+
+    The matrix is symmetric positive definite (a tiny ridge, 10⁻¹² of the mean
+    diagonal, keeps levels that neither data nor smoothness reach regular): Cholesky.
+    """
     L = A.shape[0]
     keep = np.r_[0:ref, ref + 1:L]
     Ak = A[np.ix_(keep, keep)]
     Sk = S[np.ix_(keep, keep)]
+    bk = b[keep]
     scale = max(np.trace(Ak), 1e-300)
-    M = Ak[None] + np.asarray(lams)[:, None, None] * (scale / max(np.trace(Sk), 1e-300)) * Sk[None] \
-        + (1e-12 * scale / L) * np.eye(L - 1)[None]
-    x = np.linalg.solve(M, np.broadcast_to(b[keep], (len(lams), L - 1))[..., None])[..., 0]
+    Ak[np.diag_indices(L - 1)] += 1e-12 * scale / L
+    rel = scale / max(np.trace(Sk), 1e-300)
     g = np.zeros((len(lams), L))
-    g[:, keep] = x
+    for k, lam in enumerate(lams):
+        M = Ak + (lam * rel) * Sk
+        try:
+            g[k, keep] = cho_solve(cho_factor(M, check_finite=False), bk, check_finite=False)
+        except np.linalg.LinAlgError:  # not positive definite in floating point: the general solver
+            g[k, keep] = np.linalg.lstsq(M, bk, rcond=None)[0]
     return g
 
 
