@@ -118,8 +118,7 @@ def memorial(repeat):
 
 
 def synthetic():
-    from test_response_recovery import (CURVES, TIMES, curve_error_stops, recorded, synthetic_stack,
-                                        true_log_inverse)
+    from test_response_recovery import CURVES, TIMES, curve_error_stops, recorded, synthetic_stack
     from iblkit.capture import Response
     rows = []
     ms = methods()
@@ -135,13 +134,14 @@ def synthetic():
             d = np.log2(rad[good] / X[good])
             d -= np.median(d, axis=0)
             rms = np.sqrt(np.mean(d * d, axis=0))
-            dark = X[good][:, 1] * TIMES[0] < np.exp(true_log_inverse(curve, 40.0))
+            dark = X[good][:, 1] <= np.percentile(X[ok][:, 1], 20)
+            rms_dark = np.sqrt(np.mean(d[dark] ** 2, axis=0))
             rows.append([curve, name, "/".join(f"{v:.3f}" for v in err), "/".join(f"{v:.3f}" for v in rms),
-                         f"{np.sqrt(np.mean(d[dark] ** 2)):.3f}"])
+                         "/".join(f"{v:.3f}" for v in rms_dark)])
     print_table("Synthetic stacks (16 frames one stop apart, 20 000 e⁻ full well, read noise 0.5 code, 8-bit); "
                 "bars: curve ≤ 0.05, merge RMS ≤ 0.05 stops",
                 ["camera", "method", "curve, worst over codes 10–245 (stops) R/G/B", "merge RMS (stops) R/G/B",
-                 "merge RMS, pixels < code 40 at 32 s (G)"], rows)
+                 "merge RMS, darkest 20 % R/G/B"], rows)
 
 
 def main() -> int:

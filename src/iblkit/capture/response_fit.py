@@ -48,7 +48,7 @@ from scipy.linalg import cho_factor, cho_solve
 
 #: λ grid of the cross-validation: the weight of the smoothness term relative to the data term (λ = 1:
 #: equal traces of the two matrices)
-LAMBDA_GRID = 10.0 ** np.arange(-6.0, 0.01, 1.0)
+LAMBDA_GRID = 10.0 ** np.arange(-8.0, 0.01, 1.0)
 
 
 # ---------------------------------------------------------------------------
@@ -433,7 +433,10 @@ def recover_channel(Z, log_t, levels: int, black: float, sat: float, *, lam=None
     info = {}
     if lam is None:
         mse = debevec1997_cv(Z, log_t, a_level, S, ref, valid, lams)
-        lam_used = float(lams[int(np.argmin(mse))])
+        # the smoothest curve that predicts as well as the best, within 1 % of its squared error (the spirit of
+        # the one-standard-error rule, Hastie, Tibshirani & Friedman, 2009, §7.10): where every level has data
+        # the error is flat as λ → 0 and the smallest λ would only add ripple
+        lam_used = float(np.max(np.asarray(lams)[mse <= 1.01 * mse.min()]))
         info["cv_mse_codes"] = mse.tolist()
     else:
         lam_used = float(lam)
@@ -469,7 +472,7 @@ def stack_black_floor(infos, offsets=None) -> np.ndarray:
 
 
 def sample_stack_by_code(infos, per_level: int = 2, *, seed: int = 0, offsets=None,
-                         max_candidates: int = 1 << 17) -> np.ndarray:
+                         max_candidates: int = 1 << 16) -> np.ndarray:
     """Code values (N, P, C) of pixels picked by :func:`sample_by_code_and_frame` in every channel (union).
 
     Candidates: a regular lattice of about *max_candidates* pixels (every pixel of
