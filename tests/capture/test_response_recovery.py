@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from iblkit import IblkitError
-from iblkit.capture import (assemble_hdr, debevec1997_response, frames_from_arrays, load_response,
+from iblkit.capture import (assemble_hdr, frames_from_arrays, load_response,
                             noise_aware_response, plot_response, read_times_file, save_response)
 from iblkit.capture.response_fit import (debevec1997_normal_equations, detect_black_floor, hat_weight_levels,
                                          sample_stack_by_code)

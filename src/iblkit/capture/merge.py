@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from iblkit.capture.frames import KIND_FLOAT, KIND_INTEGER, FrameInfo, read_frame_pixels
-from iblkit.capture.response import Response, weight_hat, weight_robertson
+from iblkit.capture.response import Response, response_weight_tables, weight_robertson
 from iblkit.errors import IblkitError
 from iblkit.progress import progress
 
@@ -485,31 +485,6 @@ def _black_with_response(blk, response: Response, C: int) -> np.ndarray:
     return np.maximum(blk, rb)
 
 
-def merge_weight_tables(response: Response, blk, sat, n_codes: int, weights: str) -> np.ndarray:
-    """Per-code merge weights (C, n_codes) in [0, 1], 0 at and below black and at and above saturation.
-
-    ``"hat"``: Debevec & Malik's hat. ``"noise"``: the inverse variance 1/(g'(z) σ_z(z))² of a sample's log
-    exposure, with σ_z the code noise the response measured (:func:`iblkit.capture.noise_aware_response`).
-    """
-    from iblkit.capture.response_fit import inverse_variance_levels
-    C = len(blk)
-    z = np.arange(n_codes, dtype=np.float64)
-    out = np.zeros((C, n_codes))
-    g_all = response.lut(n_codes, log=True)
-    if weights == "noise":
-        if response.noise is None:
-            raise IblkitError("noise-aware merge weights need a response that measured the code noise",
-                              hint="recover it with --response noise-aware, or merge with the hat weights")
-        n_all = np.stack([np.interp(z, response.codes(), s) for s in np.asarray(response.noise, np.float64)])
-    for c in range(C):
-        k = c if response.channels == C else 0
-        if weights == "noise":
-            out[c] = inverse_variance_levels(g_all[k], n_all[k], blk[c], sat[c])
-        else:
-            out[c] = weight_hat(z, blk[c], sat[c]) / (0.5 * (sat[c] - blk[c]))
-    return out
-
-
 def merge_debevec1997(infos: list[FrameInfo], response: Response, *, saturation=None, black=0.0,
                       offsets=None, weights: str = "hat") -> HDRResult:
     """Debevec & Malik 1997, eq. 6: ln X = Σ_j w(z_j)(g(z_j) − ln e_j) / Σ_j w(z_j).
@@ -517,7 +492,7 @@ def merge_debevec1997(infos: list[FrameInfo], response: Response, *, saturation=
     g = ln f⁻¹ from *response*. *weights*: ``"hat"`` (Debevec & Malik's, from the
     black level to the per-channel saturation level, 0 at both) or ``"noise"``
     (inverse variance of each sample's log exposure, from the code noise measured
-    with the response: :func:`merge_weight_tables`). The black level is the larger
+    with the response: :func:`iblkit.capture.response.response_weight_tables`). The black level is the larger
     of *black* and the response's black floor. Returns X = exp(ln X), float32.
     """
     if weights not in ("hat", "noise"):
@@ -533,7 +508,7 @@ def merge_debevec1997(infos: list[FrameInfo], response: Response, *, saturation=
     def tables(fi, sat, longest, shortest):
         z = np.arange(n_codes, dtype=np.float64)
         if "w" not in cache:
-            cache["w"] = merge_weight_tables(response, blk, sat, n_codes, weights)
+            cache["w"] = response_weight_tables(response, blk, sat, n_codes, weights)
         w_l, wx_l = [], []
         for c in range(C):
             g = g_all[c if response.channels == C else 0]

@@ -110,6 +110,31 @@ def weight_robertson(z, z_min: float, z_max: float):
     return np.clip((g - e4) / (1.0 - e4), 0.0, None) * ((z > z_min) & (z < z_max))
 
 
+def response_weight_tables(response: Response, blk, sat, n_codes: int, weights: str) -> np.ndarray:
+    """Per-code merge weights (C, n_codes) in [0, 1], 0 at and below black and at and above saturation.
+
+    ``"hat"``: Debevec & Malik's hat. ``"noise"``: the inverse variance 1/(g'(z) σ_z(z))² of a sample's log
+    exposure, with σ_z the code noise the response measured (:func:`iblkit.capture.noise_aware_response`).
+    """
+    from iblkit.capture.response_fit import inverse_variance_levels
+    C = len(blk)
+    z = np.arange(n_codes, dtype=np.float64)
+    out = np.zeros((C, n_codes))
+    g_all = response.lut(n_codes, log=True)
+    if weights == "noise":
+        if response.noise is None:
+            raise IblkitError("noise-aware merge weights need a response that measured the code noise",
+                              hint="recover it with --response noise-aware, or merge with the hat weights")
+        n_all = np.stack([np.interp(z, response.codes(), s) for s in np.asarray(response.noise, np.float64)])
+    for c in range(C):
+        k = c if response.channels == C else 0
+        if weights == "noise":
+            out[c] = inverse_variance_levels(g_all[k], n_all[k], blk[c], sat[c])
+        else:
+            out[c] = weight_hat(z, blk[c], sat[c]) / (0.5 * (sat[c] - blk[c]))
+    return out
+
+
 # ---------------------------------------------------------------------------
 # pixel sampling
 

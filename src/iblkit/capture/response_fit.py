@@ -399,22 +399,6 @@ def inverse_variance_levels(g: np.ndarray, sigma_z: np.ndarray, black: float, sa
 # ---------------------------------------------------------------------------
 # the drivers
 
-def _isotonic(y, w):
-    """Weighted non-decreasing least-squares fit (pool adjacent violators), (n,)."""
-    vals, wts, lens = [], [], []
-    for yi, wi in zip(y, np.maximum(w, 1e-12)):
-        vals.append(yi)
-        wts.append(wi)
-        lens.append(1)
-        while len(vals) > 1 and vals[-2] > vals[-1]:
-            v2, w2, l2 = vals.pop(), wts.pop(), lens.pop()
-            v1, w1, l1 = vals.pop(), wts.pop(), lens.pop()
-            vals.append((v1 * w1 + v2 * w2) / (w1 + w2))
-            wts.append(w1 + w2)
-            lens.append(l1 + l2)
-    return np.repeat(vals, lens)
-
-
 def recover_channel(Z, log_t, levels: int, black: float, sat: float, *, lam=None, noise_aware: bool = False,
                     monotonic: bool = True, lams=LAMBDA_GRID) -> dict:
     """Recover g for one channel. Z : int (N, P) levels. Returns a dict of g (L,), λ, CV error, σ_z, weights, consistency.
@@ -443,7 +427,8 @@ def recover_channel(Z, log_t, levels: int, black: float, sat: float, *, lam=None
     A, b, n = debevec1997_normal_equations(Z, log_t, a_level)
     g = _solve(A, b, S, [lam_used], ref)[0]
     if monotonic and np.any(np.diff(g[int(np.ceil(black)):int(sat) + 1]) < 0):
-        g = _isotonic(g, n + 1e-3)
+        from iblkit.capture.response import isotonic_increasing
+        g = isotonic_increasing(g, n + 1e-3)
         info["monotonised"] = True
     # levels at or below black: censored, hold the value at the first level above it; above saturation: likewise
     lo, hi = int(np.floor(black)) + 1, int(np.ceil(sat)) - 1
