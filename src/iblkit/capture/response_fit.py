@@ -29,6 +29,11 @@ is solved here with four changes, each aimed at the dark end of an 8-bit stack
 Black level: codes at or below the floor where the shortest frame's dark pixels
 pile up (:func:`detect_black_floor`) carry no exposure information (they are
 censored, like clipped codes) and get weight 0 in the solve and in the merge.
+The table holds them at the value of the first level above the floor, so that a
+pixel dark in every frame gets that upper bound (as one clipped in every frame
+gets the lower bound). In the memorial stack codes 1–9 never occur and the floor
+is at 14.5 / 21.3 / 20.5 (R/G/B): those codes are below it and held; codes
+between the floor and the lowest code seen are extended as a power law.
 
 Noise-aware variant (:func:`iblkit.capture.noise_aware_response`): the same curve,
 plus the code noise σ_z(z) measured from the residuals of each frame predicted from
