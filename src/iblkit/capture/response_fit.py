@@ -17,7 +17,7 @@ is solved here with four changes, each aimed at the dark end of an 8-bit stack
    (the Schur complement of the E block; exactly the same minimiser), an L × L
    system whatever the number of samples.
 3. **Smoothness in the log-odds of the code** (:func:`smoothness_matrix`):
-   g'' is taken with respect to u = ln((z − b + ½)/(s − z + ½)) (b black level,
+   g'' is taken with respect to u = ln((z − b)/(s − z)) (b black level,
    s saturation), in which power-law toes (g = γ ln z: gamma, the linear toe of
    sRGB) and rational shoulders (g = ln z − ln(s − z)) are straight lines, so the
    penalty does not flatten them, and codes that never occur (below the lowest
@@ -52,8 +52,9 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 #: λ grid of the cross-validation: the weight of the smoothness term relative to the data term (λ = 1:
-#: equal traces of the two matrices)
-LAMBDA_GRID = 10.0 ** np.arange(-8.0, 0.01, 1.0)
+#: equal traces of the two matrices; the trace of S is dominated by the mid-range levels, where u is
+#: finely spaced, so λ = 1 still smooths little: synthetic cameras choose 10⁻¹ … 10⁰, the memorial stack 10² … 10⁵)
+LAMBDA_GRID = 10.0 ** np.arange(-3.0, 6.01, 1.0)
 
 
 # ---------------------------------------------------------------------------
@@ -179,42 +180,54 @@ def debevec1997_normal_equations(Z: np.ndarray, log_t: np.ndarray, a_level: np.n
     return A, b, n
 
 
-def smoothness_matrix(levels: int, black: float, sat: float) -> tuple[np.ndarray, np.ndarray]:
-    """S (L, L) with g·S·g = Σ_k ρ_k (∂²g/∂u²)_k², u = ln((k − black + ½)/(sat − k + ½)); and u (L,).
+def active_levels(black: float, sat: float) -> tuple[int, int]:
+    """First and last level strictly between the black floor and saturation: the levels the solve determines."""
+    return int(np.floor(black)) + 1, int(np.ceil(sat)) - 1
 
-    Second divided differences on the non-uniform grid u_k, weighted by the
-    grid's measure ρ_k = ½(u_{k+1} − u_{k−1}) (a discretised ∫ (g_uu)² du).
-    Levels outside [black, sat] are held at the end values of u.
+
+def smoothness_matrix(levels: int, black: float, sat: float) -> tuple[np.ndarray, np.ndarray]:
+    """S (L, L) with g·S·g = Σ_k ρ_k (∂²g/∂u²)_k², u = ln((k − black)/(sat − k)); and u (L,) (NaN outside).
+
+    Second divided differences on the non-uniform grid u_k of the active levels
+    (:func:`active_levels`), weighted by the grid's measure ρ_k = ½(u_{k+1} − u_{k−1})
+    (a discretised ∫ (g_uu)² du). Levels outside carry no rows: the solve holds them.
     """
-    k = np.clip(np.arange(levels, dtype=np.float64), black, sat)
-    u = np.log((k - black + 0.5) / (sat - k + 0.5))
-    # where levels are clamped u repeats: give them a tiny step so that the differences stay finite
-    u = u + np.arange(levels) * 1e-6
-    h1 = u[1:-1] - u[:-2]
-    h2 = u[2:] - u[1:-1]
-    D = np.zeros((levels - 2, levels))
-    r = np.arange(levels - 2)
+    lo, hi = active_levels(black, sat)
+    k = np.arange(levels, dtype=np.float64)
+    u = np.full(levels, np.nan)
+    act = np.arange(lo, hi + 1)
+    u[act] = np.log((k[act] - black) / (sat - k[act]))
+    S = np.zeros((levels, levels))
+    if act.size < 3:
+        return S, u
+    ua = u[act]
+    h1 = ua[1:-1] - ua[:-2]
+    h2 = ua[2:] - ua[1:-1]
+    n = act.size - 2
+    D = np.zeros((n, levels))
+    r = np.arange(n)
     c = 2.0 / (h1 + h2)
-    D[r, r] = c / h1
-    D[r, r + 1] = -c * (1.0 / h1 + 1.0 / h2)
-    D[r, r + 2] = c / h2
+    D[r, act[:-2]] = c / h1
+    D[r, act[1:-1]] = -c * (1.0 / h1 + 1.0 / h2)
+    D[r, act[2:]] = c / h2
     rho = 0.5 * (h1 + h2)
     return D.T @ (rho[:, None] * D), u
 
 
-def _solve(A, b, S, lams, ref: int) -> np.ndarray:
-    """g (n_λ, L) minimising g·(A + λ (tr A / tr S) S)·g − 2 b·g with g[ref] = 0, for each λ.
+def _solve(A, b, S, lams, ref: int, lo: int, hi: int) -> np.ndarray:
+    """g (n_λ, L) minimising g·(A + λ (tr A / tr S) S)·g − 2 b·g with g[ref] = 0 over levels lo … hi, for each λ;
+    levels below lo hold g[lo], levels above hi hold g[hi] (censored codes).
 
     The matrix is symmetric positive definite (a tiny ridge, 10⁻¹² of the mean
-    diagonal, keeps levels that neither data nor smoothness reach regular): Cholesky.
+    diagonal, keeps it so in floating point): Cholesky.
     """
     L = A.shape[0]
-    keep = np.r_[0:ref, ref + 1:L]
+    keep = np.setdiff1d(np.arange(lo, hi + 1), [ref])
     Ak = A[np.ix_(keep, keep)]
     Sk = S[np.ix_(keep, keep)]
     bk = b[keep]
     scale = max(np.trace(Ak), 1e-300)
-    Ak[np.diag_indices(L - 1)] += 1e-12 * scale / L
+    Ak[np.diag_indices(keep.size)] += 1e-12 * scale / keep.size
     rel = scale / max(np.trace(Sk), 1e-300)
     g = np.zeros((len(lams), L))
     for k, lam in enumerate(lams):
@@ -223,7 +236,15 @@ def _solve(A, b, S, lams, ref: int) -> np.ndarray:
             g[k, keep] = cho_solve(cho_factor(M, check_finite=False), bk, check_finite=False)
         except np.linalg.LinAlgError:  # not positive definite in floating point: the general solver
             g[k, keep] = np.linalg.lstsq(M, bk, rcond=None)[0]
+        g[k, :lo] = g[k, lo]
+        g[k, hi + 1:] = g[k, hi]
     return g
+
+
+#: least total weight of the other frames for a prediction of a held-out sample to count: one frame with a hat
+#: weight of 0.1 (a code 5 % of the range from black or saturation). A pixel clipped in every other frame but
+#: for one noisy code just below the clip would otherwise predict nonsense and dominate a squared error.
+MIN_PREDICTOR_WEIGHT = 0.01
 
 
 def _radiance(g, Z, log_t, a_level, frame_mask=None):
@@ -243,7 +264,7 @@ def predict_codes(g: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.interp(q, gm, np.arange(g.size, dtype=np.float64))
 
 
-def debevec1997_cv(Z, log_t, a_level, S, ref: int, valid, lams=LAMBDA_GRID, folds: int = 4):
+def debevec1997_cv(Z, log_t, a_level, S, ref: int, valid, bounds, lams=LAMBDA_GRID, folds: int = 4):
     """Cross-validation of λ across frames. Returns the mean squared prediction error (n_λ,), in levels².
 
     The frames, sorted by exposure, are dealt into *folds* interleaved groups
@@ -264,13 +285,13 @@ def debevec1997_cv(Z, log_t, a_level, S, ref: int, valid, lams=LAMBDA_GRID, fold
         mask = np.ones(P)
         mask[out] = 0.0
         A, b, _ = debevec1997_normal_equations(Z, log_t, a_level, mask)
-        gs = _solve(A, b, S, lams, ref)
+        gs = _solve(A, b, S, lams, ref, *active_levels(*bounds))
         rows = valid[:, out].any(axis=1)
         Zr, vr = Z[rows], valid[rows]
         for li, g in enumerate(gs):
             lnE, s = _radiance(g, Zr, log_t, a_level, mask)
             for j in out:
-                ok = vr[:, j] & (s > 0)
+                ok = vr[:, j] & (s >= MIN_PREDICTOR_WEIGHT)
                 e = predict_codes(g, lnE[ok] + log_t[j]) - Zr[ok, j]
                 sse[li] += np.sum(e * e)
                 if li == 0:
@@ -287,9 +308,10 @@ def prediction_residuals(g, Z, log_t, a_level, valid):
         mask[j] = 0.0
         ok = valid[:, j]
         lnE, s = _radiance(g, Z[ok], log_t, a_level, mask)
-        zj = Z[ok, j][s > 0]
+        use = s >= MIN_PREDICTOR_WEIGHT
+        zj = Z[ok, j][use]
         lev.append(zj)
-        res.append(predict_codes(g, lnE[s > 0] + log_t[j]) - zj)
+        res.append(predict_codes(g, lnE[use] + log_t[j]) - zj)
     return np.concatenate(lev), np.concatenate(res)
 
 
@@ -353,7 +375,7 @@ def frame_consistency(g, Z, log_t, a_level, valid) -> dict:
         mask = np.ones(P)
         mask[j] = 0.0
         lnE, s = _radiance(g, Z[vj], log_t, a_level, mask)
-        ok = s > 0
+        ok = s >= MIN_PREDICTOR_WEIGHT
         if not ok.any():
             continue
         zj = Z[vj][ok, j]
@@ -418,10 +440,15 @@ def recover_channel(Z, log_t, levels: int, black: float, sat: float, *, lam=None
     S, _ = smoothness_matrix(L, black, sat)
     seen = np.flatnonzero(np.bincount(Z[valid], minlength=L) > 0)
     ref = int(np.clip(L // 2, seen.min(), seen.max())) if seen.size else L // 2
+    if seen.size < 2:
+        from iblkit.errors import IblkitError
+        raise IblkitError(f"fewer than two code levels between the black floor {black:g} and saturation {sat:g} "
+                          "occur in the samples: no response to recover",
+                          hint="check --black / --saturation, or bracket more widely")
     a_level = hat_weight_levels(L, black, sat)
     info = {}
     if lam is None:
-        mse = debevec1997_cv(Z, log_t, a_level, S, ref, valid, lams)
+        mse = debevec1997_cv(Z, log_t, a_level, S, ref, valid, (black, sat), lams)
         # the smoothest curve that predicts as well as the best, within 1 % of its squared error (the spirit of
         # the one-standard-error rule, Hastie, Tibshirani & Friedman, 2009, §7.10): where every level has data
         # the error is flat as λ → 0 and the smallest λ would only add ripple
@@ -430,16 +457,14 @@ def recover_channel(Z, log_t, levels: int, black: float, sat: float, *, lam=None
     else:
         lam_used = float(lam)
     A, b, n = debevec1997_normal_equations(Z, log_t, a_level)
-    g = _solve(A, b, S, [lam_used], ref)[0]
+    lo, hi = active_levels(black, sat)
+    g = _solve(A, b, S, [lam_used], ref, lo, hi)[0]
     if monotonic and np.any(np.diff(g[int(np.ceil(black)):int(sat) + 1]) < 0):
         from iblkit.capture.response import isotonic_increasing
         g = isotonic_increasing(g, n + 1e-3)
         info["monotonised"] = True
-    # levels at or below black: censored, hold the value at the first level above it; above saturation: likewise
-    lo, hi = int(np.floor(black)) + 1, int(np.ceil(sat)) - 1
-    g[:lo] = g[min(lo, L - 1)] if lo < L else g[:lo]
-    if hi < L - 1:
-        g[hi + 1:] = g[hi]
+    g[:lo] = g[lo]  # censored levels hold (the isotonic fit may have moved the ends)
+    g[hi + 1:] = g[hi]
     if noise_aware:
         info["sigma_codes"] = code_noise(*prediction_residuals(g, Z, log_t, a_level, valid), L, black, sat)
     info.update(g=g, lam=lam_used, weights=a_level, ref=ref,
