@@ -299,20 +299,23 @@ def debevec1997_cv(Z, log_t, a_level, S, ref: int, valid, bounds, lams=LAMBDA_GR
     return sse / max(cnt, 1)
 
 
+def _leave_one_frame_out(g, Z, log_t, a_level, valid):
+    """Per sample (N, P): ln E_i from the other frames, and whether that prediction counts (valid sample,
+    other frames weighing ≥ MIN_PREDICTOR_WEIGHT). One pass: the full weighted sums minus frame j's term."""
+    a = a_level[Z]
+    r = g[Z] - log_t[None, :]
+    s_all = a.sum(axis=1, keepdims=True)
+    t_all = (a * r).sum(axis=1, keepdims=True)
+    s = s_all - a
+    lnE = (t_all - a * r) / np.maximum(s, 1e-300)
+    return lnE, valid & (s >= MIN_PREDICTOR_WEIGHT)
+
+
 def prediction_residuals(g, Z, log_t, a_level, valid):
     """(levels observed, predicted − observed) of every valid sample, each frame predicted from the others."""
-    N, P = Z.shape
-    lev, res = [], []
-    for j in range(P):
-        mask = np.ones(P)
-        mask[j] = 0.0
-        ok = valid[:, j]
-        lnE, s = _radiance(g, Z[ok], log_t, a_level, mask)
-        use = s >= MIN_PREDICTOR_WEIGHT
-        zj = Z[ok, j][use]
-        lev.append(zj)
-        res.append(predict_codes(g, lnE[use] + log_t[j]) - zj)
-    return np.concatenate(lev), np.concatenate(res)
+    lnE, use = _leave_one_frame_out(g, Z, log_t, a_level, valid)
+    pred = predict_codes(g, lnE[use] + np.broadcast_to(log_t, Z.shape)[use])
+    return Z[use], pred - Z[use]
 
 
 def code_noise(levels_obs, resid, levels: int, black: float, sat: float, window: int = 7) -> np.ndarray:
@@ -358,37 +361,28 @@ def frame_consistency(g, Z, log_t, a_level, valid) -> dict:
 
     For every frame j: RMS over samples valid in frame j of the difference, in
     stops, between the log radiance frame j alone gives (g(Z_ij) − ln t_j) and
-    the weighted one of all other frames, weighted as the merge weighs frame j's
-    sample (a_level); and the RMS in code values of frame j's codes predicted
-    from the other frames (g⁻¹(ln E_i + ln t_j) − Z_ij).
+    the weighted mean of all other frames (weights a_level: Debevec & Malik's squared
+    hat), the RMS weighted by a_level of frame j's own sample, so that codes near
+    black and saturation count little; and the RMS in code values of frame j's
+    codes predicted from the other frames (g⁻¹(ln E_i + ln t_j) − Z_ij). Only
+    samples whose other frames weigh at least MIN_PREDICTOR_WEIGHT count.
     Returns {"rms_stops": [P], "rms_codes": [P], "samples": [P]} (NaN where a frame has no valid samples)
     and the sample-weighted totals "rms_stops_all", "rms_codes_all".
     """
     N, P = Z.shape
-    st, cd, ns = np.full(P, np.nan), np.full(P, np.nan), np.zeros(P, np.int64)
-    tot_s = tot_w = tot_c = 0.0
-    tot_n = 0
-    for j in range(P):
-        vj = valid[:, j]
-        if not vj.any():
-            continue
-        mask = np.ones(P)
-        mask[j] = 0.0
-        lnE, s = _radiance(g, Z[vj], log_t, a_level, mask)
-        ok = s >= MIN_PREDICTOR_WEIGHT
-        if not ok.any():
-            continue
-        zj = Z[vj][ok, j]
-        d = (g[zj] - log_t[j] - lnE[ok]) / np.log(2.0)
-        w = a_level[zj]
-        e = predict_codes(g, lnE[ok] + log_t[j]) - zj
-        st[j] = np.sqrt(np.sum(w * d * d) / max(np.sum(w), 1e-300))
-        cd[j] = np.sqrt(np.mean(e * e))
-        ns[j] = zj.size
-        tot_s += np.sum(w * d * d)
-        tot_w += np.sum(w)
-        tot_c += np.sum(e * e)
-        tot_n += zj.size
+    lnE, use = _leave_one_frame_out(g, Z, log_t, a_level, valid)
+    lt = np.broadcast_to(log_t, Z.shape)
+    d = np.where(use, (g[Z] - lt - lnE) / np.log(2.0), 0.0)
+    w = np.where(use, a_level[Z], 0.0)
+    e = np.zeros(Z.shape)
+    e[use] = predict_codes(g, lnE[use] + lt[use]) - Z[use]
+    ns = use.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        st = np.sqrt((w * d * d).sum(axis=0) / w.sum(axis=0))
+        cd = np.sqrt((e * e).sum(axis=0) / ns)
+    st[ns == 0] = np.nan
+    cd[ns == 0] = np.nan
+    tot_s, tot_w, tot_c, tot_n = float((w * d * d).sum()), float(w.sum()), float((e * e).sum()), int(ns.sum())
     return {"rms_stops": st.tolist(), "rms_codes": cd.tolist(), "samples": ns.tolist(),
             "rms_stops_all": float(np.sqrt(tot_s / tot_w)) if tot_w > 0 else float("nan"),
             "rms_codes_all": float(np.sqrt(tot_c / tot_n)) if tot_n else float("nan")}
