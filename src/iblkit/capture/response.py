@@ -27,14 +27,20 @@ class Response:
 
     exposure : float64 (C, L): relative exposure f⁻¹ at each code level (1 at the middle level).
     max_code : the code value of the last level (255 for 8-bit, 65535 for 16-bit).
-    method : ``"debevec1997"``, ``"robertson2003"``, ``"linear"``, or what a file says.
-    params : how it was made (λ, samples, iterations …), kept in the file.
+    method : ``"debevec1997"``, ``"ml"``, ``"robertson2003"``, ``"linear"``, or what a file says.
+    params : how it was made (λ, samples, iterations, frame consistency …), kept in the file.
+    black : (C,) code value at or below which codes carry no exposure information (the camera's black
+        floor), or None; the merges give those codes weight 0.
+    noise : (C, L) standard deviation of the code at each level (code values), or None; with it the
+        merge can use inverse-variance weights.
     """
 
     exposure: np.ndarray
     max_code: float
     method: str = "unknown"
     params: dict = field(default_factory=dict)
+    black: np.ndarray | None = None
+    noise: np.ndarray | None = None
 
     @property
     def levels(self) -> int:
@@ -96,6 +102,31 @@ def weight_robertson(z, z_min: float, z_max: float):
     g = np.exp(-4.0 * ((z - m) / h) ** 2)
     e4 = np.exp(-4.0)
     return np.clip((g - e4) / (1.0 - e4), 0.0, None) * ((z > z_min) & (z < z_max))
+
+
+def response_weight_tables(response: Response, blk, sat, n_codes: int, weights: str) -> np.ndarray:
+    """Per-code merge weights (C, n_codes) in [0, 1], 0 at and below black and at and above saturation.
+
+    ``"hat"``: Debevec & Malik's hat. ``"noise"``: the inverse variance 1/(g'(z) σ_z(z))² of a sample's log
+    exposure, with σ_z the code noise the response measured (:func:`iblkit.capture.noise_aware_response`).
+    """
+    from iblkit.capture.response_fit import inverse_variance_levels
+    C = len(blk)
+    z = np.arange(n_codes, dtype=np.float64)
+    out = np.zeros((C, n_codes))
+    g_all = response.lut(n_codes, log=True)
+    if weights == "noise":
+        if response.noise is None:
+            raise IblkitError("noise-aware merge weights need a response that measured the code noise",
+                              hint="recover it with --response noise-aware, or merge with the hat weights")
+        n_all = np.stack([np.interp(z, response.codes(), s) for s in np.asarray(response.noise, np.float64)])
+    for c in range(C):
+        k = c if response.channels == C else 0
+        if weights == "noise":
+            out[c] = inverse_variance_levels(g_all[k], n_all[k], blk[c], sat[c])
+        else:
+            out[c] = weight_hat(z, blk[c], sat[c]) / (0.5 * (sat[c] - blk[c]))
+    return out
 
 
 # ---------------------------------------------------------------------------
@@ -177,39 +208,91 @@ def debevec1997_gsolve(Z: np.ndarray, log_t: np.ndarray, lam: float, levels: int
     return x[:n], x[n:]
 
 
-def debevec1997_response(samples: np.ndarray, exposures, max_code: float, *, lam: float = 10.0,
-                         levels: int | None = None, monotonic: bool = True, max_doublings: int = 12) -> Response:
-    """Recover the camera response with Debevec & Malik 1997 from sampled pixels.
+def _levels_black_sat(samples, max_code, L, black, saturation):
+    """Per-channel black floor and saturation in levels (detected from the samples where not given)."""
+    from iblkit.capture.response_fit import detect_black_floor
+    C = samples.shape[2]
+    short = int(np.argmin(samples.reshape(-1, samples.shape[1], C).mean(axis=(0, 2))))
+    Zq = np.clip(np.rint(samples * ((L - 1) / max_code)), 0, L - 1).astype(np.int64)
+    if black is None:
+        blk = np.array([detect_black_floor(Zq[:, short, c], L) for c in range(C)])
+    else:
+        blk = np.broadcast_to(np.asarray(black, np.float64) * ((L - 1) / max_code), (C,)).copy()
+    if saturation is None:
+        sat = np.full(C, float(L - 1))
+    else:
+        sat = np.broadcast_to(np.asarray(saturation, np.float64) * ((L - 1) / max_code), (C,)).copy()
+    return Zq, blk, sat
 
-    samples : (N, P, C) code values of N pixels in P frames (any order of frames).
-    exposures : (P,) exposure time (relative exposure) of each frame.
-    lam : smoothness λ of eq. 3 (in units of the hat weight, which peaks at (L−1)/2).
-    levels : number of code levels L solved for (default: max_code + 1 up to 1024).
-    monotonic : a response must increase; where the solve with λ gives a curve
-        that decreases somewhere (noisy toe or shoulder of 8-bit data), λ is
-        doubled until it does not (at most *max_doublings* times). The λ used is
-        ``params["lambda_used"]``; ``params["lambda"]`` is the one asked for.
-    """
+
+def _recover(samples, exposures, max_code, method, *, lam, levels, black, saturation, monotonic, noise_aware):
+    from iblkit.capture.response_fit import recover_channel
     samples = np.asarray(samples, dtype=np.float64)
+    if samples.ndim == 2:
+        samples = samples[:, :, None]
     t = np.asarray(exposures, dtype=np.float64)
     L = int(levels or min(int(max_code) + 1, 1024))
-    Zq = np.clip(np.rint(samples * ((L - 1) / max_code)), 0, L - 1).astype(np.int64)
-    w = weight_hat(np.arange(L), 0, L - 1)
-    gs, used = [], []
-    for c in range(samples.shape[2]):
-        lam_c = lam
-        for _ in range(max_doublings + 1):
-            g, _ = debevec1997_gsolve(Zq[:, :, c], np.log(t), lam_c, L, w)
-            if not monotonic or np.all(np.diff(g) >= 0):
-                break
-            lam_c *= 2.0
-        gs.append(g)
-        used.append(lam_c)
-    g = np.array(gs)
+    Zq, blk, sat = _levels_black_sat(samples, max_code, L, black, saturation)
+    from threadpoolctl import threadpool_limits
+    # hundreds of small (L × L) solves: BLAS threads only fight over them (10–100× slower on a busy machine)
+    with threadpool_limits(limits=1, user_api="blas"):
+        out = [recover_channel(Zq[:, :, c], np.log(t), L, blk[c], sat[c], lam=lam, noise_aware=noise_aware,
+                               monotonic=monotonic) for c in range(samples.shape[2])]
+    g = np.array([o["g"] for o in out])
     g -= g[:, L // 2: L // 2 + 1]
-    return Response(np.exp(g), float(max_code), "debevec1997",
-                    {"lambda": lam, "lambda_used": used, "samples": int(samples.shape[0]),
-                     "frames": int(samples.shape[1])})
+    to_code = max_code / (L - 1)
+    params = {"lambda": lam if lam is not None else "cross-validated", "lambda_used": [o["lam"] for o in out],
+              "samples": int(samples.shape[0]), "frames": int(samples.shape[1]),
+              "black_level": (blk * to_code).tolist(),
+              "consistency": [o["consistency"] for o in out],
+              "exposures": t.tolist()}
+    if lam is None:
+        params["cv_mse_codes"] = [o["cv_mse_codes"] for o in out]
+    if any(o.get("monotonised") for o in out):
+        params["monotonised"] = [bool(o.get("monotonised")) for o in out]
+    noise = np.array([o["sigma_codes"] for o in out]) * to_code if noise_aware else None
+    return Response(np.exp(g), float(max_code), method, params, black=blk * to_code, noise=noise)
+
+
+def debevec1997_response(samples: np.ndarray, exposures, max_code: float, *, lam: float | None = None,
+                         levels: int | None = None, black=None, saturation=None, monotonic: bool = True) -> Response:
+    """Recover the camera response with Debevec & Malik 1997 (eq. 3) from sampled pixels.
+
+    Solved as in :mod:`iblkit.capture.response_fit`: per-pixel unknowns
+    eliminated, hat-weighted data term, smoothness of ∂²g/∂u² with u the
+    log-odds of the code (power-law toes are not penalised), λ by
+    leave-one-frame-out cross-validation, codes at or below the black floor
+    censored.
+
+    samples : (N, P, C) code values of N pixels in P frames (any order of frames);
+        best taken with :func:`iblkit.capture.response_fit.sample_stack_by_code`.
+    exposures : (P,) exposure time (relative exposure) of each frame.
+    lam : smoothness λ relative to the data matrix's mean diagonal; None (default):
+        chosen by cross-validation (``params["cv_mse_codes"]`` holds the curve).
+    black : code value of the black floor (scalar or per channel); None: detected
+        where the shortest frame's dark pixels pile up. saturation : likewise, None: the top code.
+    monotonic : project the curve on non-decreasing ones (weighted by sample counts) if it is not.
+    ``params["consistency"]`` holds per channel :func:`~iblkit.capture.response_fit.frame_consistency`.
+    """
+    return _recover(samples, exposures, max_code, "debevec1997", lam=lam, levels=levels, black=black,
+                    saturation=saturation, monotonic=monotonic, noise_aware=False)
+
+
+def noise_aware_response(samples: np.ndarray, exposures, max_code: float, *, lam: float | None = None,
+                         levels: int | None = None, black=None, saturation=None, monotonic: bool = True) -> Response:
+    """The Debevec–Malik curve of :func:`debevec1997_response` plus the measured code noise (method ``"noise-aware"``).
+
+    The standard deviation σ_z of the code at each level is measured from the
+    residuals of each frame's codes predicted from the other frames
+    (:func:`iblkit.capture.response_fit.code_noise`) and kept in
+    ``Response.noise`` (code values, (C, L)); :func:`iblkit.capture.merge_debevec1997`
+    with ``weights="noise"`` then weighs each sample by the inverse variance
+    1/(g'(z) σ_z(z))² of its log exposure — the maximum-likelihood merge under
+    Gaussian noise (Robertson, Borman & Stevenson 2003's principle, with the
+    noise measured instead of a fixed w(z)).
+    """
+    return _recover(samples, exposures, max_code, "noise-aware", lam=lam, levels=levels, black=black,
+                    saturation=saturation, monotonic=monotonic, noise_aware=True)
 
 
 # ---------------------------------------------------------------------------
@@ -290,7 +373,9 @@ def save_response(path: str | os.PathLike, response: Response) -> None:
     Format ``{"format": "iblkit-response", "version": 1, "method": …, "max_code": …,
     "levels": L, "channels": ["R", "G", "B"], "exposure": [[…L values…] per channel],
     "params": {…}}``, where ``exposure`` is the relative exposure f⁻¹ at each of
-    the L code levels evenly spaced over [0, max_code].
+    the L code levels evenly spaced over [0, max_code]. Optional: ``"black"``
+    (code value of the black floor per channel) and ``"noise"`` (standard
+    deviation of the code at each level, code values, per channel).
     """
     from iblkit.io import write_json
     names = ["R", "G", "B"] if response.channels == 3 else [f"C{k}" for k in range(response.channels)]
@@ -298,6 +383,10 @@ def save_response(path: str | os.PathLike, response: Response) -> None:
            "max_code": response.max_code, "levels": response.levels, "channels": names,
            "exposure": np.asarray(response.exposure, dtype=np.float64).tolist(),
            "params": response.params}
+    if response.black is not None:
+        doc["black"] = np.asarray(response.black, dtype=np.float64).tolist()
+    if response.noise is not None:
+        doc["noise"] = np.asarray(response.noise, dtype=np.float64).tolist()
     write_json(path, doc, indent=1)
 
 
@@ -318,26 +407,61 @@ def load_response(path: str | os.PathLike) -> Response:
     if (x < 0).any() or (np.diff(x, axis=1) < 0).mean() > 0.05:
         raise IblkitError("response is negative or not increasing", path=path,
                           hint="recover it again with a larger --lambda")
-    return Response(x, max_code, str(doc.get("method", "file")), dict(doc.get("params") or {}))
+    extra = {}
+    for key, shape in (("black", (x.shape[0],)), ("noise", x.shape)):
+        if doc.get(key) is None:
+            continue
+        try:
+            v = np.asarray(doc[key], dtype=np.float64)
+        except (TypeError, ValueError):
+            v = np.zeros(0)
+        if v.shape != shape or not np.isfinite(v).all() or (v < 0).any():
+            raise IblkitError(f"response '{key}' must be {shape} finite values ≥ 0, got shape {v.shape}", path=path)
+        extra[key] = v
+    return Response(x, max_code, str(doc.get("method", "file")), dict(doc.get("params") or {}), **extra)
 
 
 def plot_response(path: str | os.PathLike, response: Response, title: str | None = None) -> None:
-    """Plot ln f⁻¹(z) against code value z per channel (as Debevec & Malik's Fig. 2) to a PNG (atomic)."""
+    """Plot the response to a PNG (atomic): ln f⁻¹(z) against code value z per channel (as Debevec & Malik's
+    Fig. 2), and, where the response carries it (``params["consistency"]``), the frame consistency: for each
+    frame, the RMS difference in stops between its radiance and the other frames' (see
+    :func:`iblkit.capture.response_fit.frame_consistency`), against the frame's exposure.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from iblkit.io import atomic_output
 
     colours = ["tab:red", "tab:green", "tab:blue"] if response.channels == 3 else ["k"]
-    fig, ax = plt.subplots(figsize=(5, 4), dpi=100)
+    cons = response.params.get("consistency") if isinstance(response.params, dict) else None
+    times = response.params.get("exposures") if isinstance(response.params, dict) else None
+    panels = 2 if cons and times else 1
+    fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 4), dpi=100, squeeze=False)
+    ax = axes[0, 0]
     g = response.log_exposure()
     z = response.codes()
     for c in range(response.channels):
         ax.plot(g[c], z, color=colours[c % len(colours)], lw=1.2)
+        if response.black is not None:
+            ax.axhline(np.atleast_1d(response.black)[min(c, np.size(response.black) - 1)],
+                       color=colours[c % len(colours)], lw=0.6, ls=":")
     ax.set_xlabel("log exposure  ln f⁻¹(z)")
-    ax.set_ylabel("code value z")
+    ax.set_ylabel("code value z  (dotted: black floor)" if response.black is not None else "code value z")
     ax.set_title(title or f"camera response ({response.method})")
     ax.grid(alpha=0.3)
+    if panels == 2:
+        ax = axes[0, 1]
+        t = np.asarray(times, dtype=np.float64)
+        for c, cc in enumerate(cons[: response.channels]):
+            st = np.asarray(cc["rms_stops"], dtype=np.float64)
+            ax.plot(t, st, "o-", ms=3, color=colours[c % len(colours)], lw=1,
+                    label=f"all frames: {cc['rms_stops_all']:.3f} stops, {cc['rms_codes_all']:.2f} codes")
+        ax.set_xscale("log", base=2)
+        ax.set_xlabel("exposure of the frame")
+        ax.set_ylabel("RMS vs the other frames (stops)")
+        ax.set_title("frame consistency (lower is better)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
     fig.tight_layout()
     with atomic_output(path, suffix=".png") as tmp:
         fig.savefig(tmp, format="png")
