@@ -46,7 +46,7 @@ def sample_stack(infos: list[FrameInfo], n_samples: int, *, seed: int = 0, grid:
     yy = np.clip(yy + jy, 0, H - 1).ravel()
     xx = np.clip(xx + jx, 0, W - 1).ravel()
     cand = np.empty((yy.size, len(infos), C), np.float64)
-    from iblkit.capture.merge import _shift
+    from iblkit.capture.stream import _shift
     for k, fi in enumerate(progress(infos, total=len(infos), desc="sampling")):
         px = read_frame_pixels(fi)[:, :, :C]
         if offsets is not None:

@@ -490,7 +490,7 @@ def sample_stack_by_code(infos, per_level: int = 2, *, seed: int = 0, offsets=No
     clipped, over four frames spread over the exposures.
     """
     from iblkit.capture.frames import read_frame_pixels
-    from iblkit.capture.merge import _shift
+    from iblkit.capture.stream import _shift
     f0 = infos[0]
     H, W = f0.height, f0.width
     C = 3 if f0.channels >= 3 else 1
