@@ -234,7 +234,7 @@ def test_cli_calibrate_refuses_8bit_and_reads_16bit_linear(tmp_path, capsys):
     assert rc == 0 and np.allclose(json.loads(capsys.readouterr().out)["value"], [0.632, 0.647, 0.653], atol=1e-4)
 
 
-@pytest.mark.parametrize("opts,needle", [(["--lambda", "-1"], "λ must be"), (["--lambda", "nan"], "λ must be"),
+@pytest.mark.parametrize("opts,needle", [(["--lambda", "-1"], "--lambda"), (["--lambda", "nan"], "--lambda"),
                                          (["--samples", "100"], "cannot determine"),
                                          (["--saturation", "300"], "above the frame's largest code value 255")])
 def test_bad_response_options(tmp_path, capsys, opts, needle):

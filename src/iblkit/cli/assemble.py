@@ -1,10 +1,9 @@
 """``iblkit assemble``: HDR radiance map (and never-recorded mask) from bracketed exposures."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
-from iblkit.cli import add_output_flags, report
+from iblkit.cli import _args, add_output_flags, report
 
 
 def register(sub) -> None:
@@ -19,18 +18,20 @@ def register(sub) -> None:
     p.add_argument("--response", default="auto",
                    help="linear, debevec, robertson, or a response .json file (default: linear for RAW/16-bit/"
                         "float frames, debevec for 8-bit)")
-    p.add_argument("--lambda", dest="lam", type=float, default=10.0,
+    p.add_argument("--lambda", dest="lam", type=_args.real(0, 1e6, lo_open=True), default=10.0,
                    help="smoothness λ of the Debevec-Malik solve (default 10; raised until monotonic)")
-    p.add_argument("--samples", type=int, help="pixels sampled for response recovery (default: from the stack)")
+    p.add_argument("--samples", type=_args.integer(16, 100_000),
+                   help="pixels sampled for response recovery, 16 … 100000 (default: from the stack)")
     p.add_argument("--save-response", help="write the camera response used to this .json")
     p.add_argument("--plot-response", help="plot the camera response used to this .png")
-    p.add_argument("--saturation", help="clipping level in code values (one number or r,g,b); default: from the data")
-    p.add_argument("--black", default="0", help="black level in code values (one number or r,g,b; default 0)")
+    p.add_argument("--saturation", type=_args.reals((1, 3), 0, lo_open=True, scalar=True), help="clipping level in code values (one number or r,g,b); default: from the data")
+    p.add_argument("--black", type=_args.reals((1, 3), 0, scalar=True), default=0.0, help="black level in code values (one number or r,g,b; default 0)")
     p.add_argument("--weights", choices=["shot", "variance"], default="shot",
                    help="linear data: shot-noise-limited weights in one pass (default), or shot + read noise "
                         "inverse variance in two passes (uses --gain, --read-noise)")
-    p.add_argument("--gain", type=float, default=1.0, help="sensor gain in electrons per DN (default 1)")
-    p.add_argument("--read-noise", type=float, default=2.0, help="read noise in DN (default 2)")
+    p.add_argument("--gain", type=_args.real(0, 1e6, lo_open=True), default=1.0,
+                   help="sensor gain in electrons per DN, > 0 (default 1)")
+    p.add_argument("--read-noise", type=_args.real(0, 1e6), default=2.0, help="read noise in DN, ≥ 0 (default 2)")
     p.add_argument("--align", action="store_true", help="align hand-held frames first (Ward 2003 MTB)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--scale", help="multiply the result by r,g,b (a radiometric calibration)")
@@ -38,21 +39,10 @@ def register(sub) -> None:
                                          "lens_ratio / mirror_reflectivity, or its 'scale'")
     p.add_argument("--half", action="store_true", help="write half-float OpenEXR")
     p.add_argument("--preview", metavar="PNG", help="also write an sRGB PNG preview (never used by the pipeline)")
-    p.add_argument("--exposure", type=float, metavar="EV",
+    p.add_argument("--exposure", type=_args.real(-64, 64), metavar="EV",
                    help="preview exposure in stops (default: automatic, log-average of recorded pixels → 0.18)")
     add_output_flags(p)
     p.set_defaults(func=run)
-
-
-def _numbers(text, name):
-    from iblkit.errors import IblkitError
-    try:
-        v = [float(x) for x in str(text).split(",") if x.strip()]
-    except ValueError:
-        raise IblkitError(f"cannot read {name} {text!r}", hint="one number or r,g,b") from None
-    if len(v) not in (1, 3):
-        raise IblkitError(f"{name} takes one number or three (r,g,b), got {len(v)}")
-    return v[0] if len(v) == 1 else v
 
 
 def run(args) -> int:
@@ -82,17 +72,20 @@ def _run(args) -> int:
     if args.preview and Path(args.preview).suffix.lower() != ".png":
         raise IblkitError(f"the preview is a PNG, not '{Path(args.preview).suffix}'", path=args.preview)
     if args.exposure is not None and not args.preview:
-        raise IblkitError("--exposure sets the preview's exposure: give --preview PNG too")
-    if args.exposure is not None and not math.isfinite(args.exposure):
-        raise IblkitError(f"--exposure must be a finite number of stops, got {args.exposure}")
-    resolved_inputs = {Path(f).resolve() for f in args.frames}
-    outputs = [o for o in (args.out, args.mask, args.save_response, args.plot_response, args.preview) if o]
-    for o in outputs:
-        if Path(o).resolve() in resolved_inputs:
-            raise IblkitError("output would overwrite an input frame", path=o)
-    if len({Path(o).resolve() for o in outputs}) < len(outputs):
-        raise IblkitError("two outputs have the same file name", path=args.out,
-                          hint="--out, --mask, --preview, --save-response and --plot-response must differ")
+        raise IblkitError("--exposure sets the preview's exposure: give --preview PNG too", path="--exposure")
+    black = args.black if isinstance(args.black, list) else [args.black] * 3
+    if args.saturation is not None:
+        sat = args.saturation if isinstance(args.saturation, list) else [args.saturation] * 3
+        if any(sv <= b for sv, b in zip(sat, black)):
+            raise IblkitError(f"--saturation {args.saturation} must lie above --black {args.black}",
+                              path="--saturation")
+    inputs = list(args.frames) + [p for p in (args.calibration, args.times[1:] if args.times and
+                                             args.times.startswith("@") else None) if p]
+    if args.response not in ("auto", "linear", "debevec", "robertson"):
+        inputs.append(args.response)
+    _args.check_outputs(files={"--out": args.out, "--mask": args.mask, "--save-response": args.save_response,
+                               "--plot-response": args.plot_response, "--preview": args.preview},
+                        inputs=inputs)
     times = None
     if args.times:
         times = read_times_file(args.times[1:]) if args.times.startswith("@") else parse_times(args.times)
@@ -101,9 +94,8 @@ def _run(args) -> int:
         scale = parse_scale(args.scale)
     elif args.calibration:
         scale = calibration_scale(load_calibration(args.calibration), "probe")
-    saturation = _numbers(args.saturation, "--saturation") if args.saturation else None
     res = assemble_hdr(args.frames, times, response=args.response, lam=args.lam, samples=args.samples,
-                       saturation=saturation, black=_numbers(args.black, "--black"), gain=args.gain,
+                       saturation=args.saturation, black=args.black, gain=args.gain,
                        read_noise=args.read_noise, weights=args.weights, align=args.align, scale=scale)
     if (args.save_response or args.plot_response) and res.response is None:
         raise IblkitError("--save-response/--plot-response need a non-linear response (--response debevec, "
@@ -112,31 +104,21 @@ def _run(args) -> int:
     if args.half and out.suffix.lower() == ".exr":
         from iblkit.io.images import check_half_range
         check_half_range(out, res.radiance)
-    # Write everything or nothing: each file is written atomically, and a failure removes those already written.
-    written = []
-    try:
+    from iblkit.io import atomic_output_set
+    with atomic_output_set():  # every file or none
         write_image(out, res.radiance, half=args.half)
-        written.append(out)
         if args.mask:
             write_image(args.mask, res.never_recorded.astype("float32"))
-            written.append(Path(args.mask))
         if args.save_response:
             save_response(args.save_response, res.response)
-            written.append(Path(args.save_response))
         if args.plot_response:
             plot_response(args.plot_response, res.response)
-            written.append(Path(args.plot_response))
         if args.preview:
             from iblkit.io import write_preview
             from iblkit.io.preview import auto_exposure
             ev = args.exposure if args.exposure is not None else auto_exposure(res.radiance, mask=~res.never_recorded)
             write_preview(args.preview, res.radiance, exposure=ev)
-            written.append(Path(args.preview))
             summary["preview_exposure"] = ev
-    except BaseException:
-        for w in written:
-            w.unlink(missing_ok=True)
-        raise
     summary.update(out=str(out), mask=args.mask, preview=args.preview, offsets=res.offsets,
                    response_params=(res.response.params if res.response is not None else None))
     report(args, summary, f"{out}: " + summary_line(summary))

@@ -1,13 +1,15 @@
 """``iblkit calibrate lens|reflectance|mirror``: per-channel radiometric factors (chapter §6.2.1)."""
 from __future__ import annotations
 
-from iblkit.cli import add_output_flags, report
+from iblkit.cli import _args, add_output_flags, report
 
 
 def register(sub) -> None:
     p = sub.add_parser("calibrate", help="measure lens ratio, reflectance or mirror reflectivity (§6.2.1)",
                        description="Per-channel radiometric calibration from linear (assembled) images. Regions are "
                                    "x,y,w,h in pixels (x = left column, y = top row).")
+    p.epilog = ("example: iblkit calibrate mirror photo.exr --direct 120,80,40,40 --reflected 610,420,12,12 "
+                "--write cal.json")
     kinds = p.add_subparsers(dest="kind", metavar="KIND", required=True)
 
     lens = kinds.add_parser("lens", help="transmission ratio of two lenses from two images of one constant source")
@@ -21,9 +23,10 @@ def register(sub) -> None:
     refl.add_argument("--sample", required=True, help="region of the sample")
     refl.add_argument("--standard", required=True, help="region of the reflectance standard")
     g = refl.add_mutually_exclusive_group()
-    g.add_argument("--standard-reflectance", default="1.0", help="the standard's reflectance (1 or r,g,b; default 1)")
+    g.add_argument("--standard-reflectance", default=[1.0], type=_args.reals((1, 3), 0, 1, lo_open=True),
+                   help="the standard's reflectance, in (0, 1] (1 or r,g,b; default 1)")
     g.add_argument("--macbeth-white", action="store_true", help="the standard is a MacBeth white patch (× 0.86)")
-    refl.add_argument("--key", default="gray_reflectance",
+    refl.add_argument("--key", default="gray_reflectance", choices=("gray_reflectance",),
                       help="calibration key to write with --write (default gray_reflectance)")
 
     mir = kinds.add_parser("mirror", help="mirror-ball reflectivity from the direct and reflected image of a standard")
@@ -54,6 +57,10 @@ def run(args) -> int:
     from iblkit.capture import (MACBETH_WHITE, lens_transmission_ratio, mirror_reflectivity, parse_region,
                                 parse_scale, sample_reflectance, save_calibration)
 
+    from iblkit.errors import EXIT_WRONG_RESULT, IblkitError
+    images = [getattr(args, k) for k in ("reference", "other", "image") if getattr(args, k, None)]
+    _args.check_outputs(files={"--write": args.write}, inputs=images)
+    _args.check_suffix(args.write, (".json",), "--write", "calibration file")
     if args.kind == "lens":
         a = _linear_image(args.reference)
         b = _linear_image(args.other)
@@ -63,13 +70,21 @@ def run(args) -> int:
         key, label = "lens_ratio", "lens ratio"
     elif args.kind == "reflectance":
         img = _linear_image(args.image)
-        std = MACBETH_WHITE if args.macbeth_white else parse_scale(args.standard_reflectance)
+        std = MACBETH_WHITE if args.macbeth_white else parse_scale(",".join(map(str, args.standard_reflectance)))
         value = sample_reflectance(img, parse_region(args.sample), parse_region(args.standard), std, path=args.image)
         key, label = args.key, "reflectance"
     else:
         img = _linear_image(args.image)
         value = mirror_reflectivity(img, parse_region(args.direct), parse_region(args.reflected), path=args.image)
         key, label = "mirror_reflectivity", "mirror reflectivity"
+    # A reflectance or a mirror's reflectivity above 1 is no measurement but a mistake (regions swapped, the
+    # standard clipped, the sample in brighter light): refused, not written.
+    if args.kind != "lens" and float(max(value)) > 1.02:
+        first, second = ("--sample", "--standard") if args.kind == "reflectance" else ("--reflected", "--direct")
+        raise IblkitError(f"the {label} comes out above 1 ({', '.join(f'{float(v):.3g}' for v in value)}): "
+                          "no surface reflects more light than it receives", path=args.image,
+                          hint=f"check that {first} and {second} are not swapped, that the standard is not "
+                               "clipped, and that both are equally lit", exit_code=EXIT_WRONG_RESULT)
     if args.write:
         save_calibration(args.write, {key: value})
     vals = [round(float(v), 6) for v in value]

@@ -8,15 +8,13 @@ Formats and conventions: docs/conventions.md.
 """
 from __future__ import annotations
 
-import contextlib
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from iblkit.cli import add_output_flags, report
+from iblkit.cli import _args, _workload, add_force_flag, add_output_flags, report
 from iblkit.errors import IblkitError
 
 
@@ -29,7 +27,8 @@ def register(subparsers) -> None:
                     "iblkit, blender, mitsuba, openexr, pbrt; cube conventions: openexr, texel "
                     "(docs/conventions.md).")
     p.add_argument("input", help="input image (OpenEXR, HDR, PFM, TIFF, PNG, JPEG)")
-    p.add_argument("output", help="output image; the extension picks the file format")
+    p.add_argument("output", help="output image; the extension picks the file format (its folder must exist). "
+                                  "The output, --mask-out and --preview are written together, or none of them")
     p.add_argument("--from", dest="src", metavar="FMT",
                    help="input format (default: from iblkit/OpenEXR envmap metadata, else the aspect ratio)")
     p.add_argument("--to", dest="dst", metavar="FMT", help="output format (required unless --crop-ball)")
@@ -39,10 +38,11 @@ def register(subparsers) -> None:
                    help="output size: WxH, or N = lat-long height / ball side / cube face (default: about "
                         "as many pixels on the sphere as the input)")
     rot = p.add_mutually_exclusive_group()
-    rot.add_argument("--rotate", metavar="YAW,PITCH,ROLL",
+    rot.add_argument("--rotate", metavar="YAW,PITCH,ROLL", type=_args.reals((3,)),
                      help="rotate the environment (degrees; R = Ry(yaw)·Rx(pitch)·Rz(roll); out(R d) = in(d))")
-    rot.add_argument("--matrix", metavar="M", help="rotate by a 3×3 matrix: 9 numbers, row by row, comma-separated")
-    p.add_argument("--supersample", type=int, metavar="K", help="K×K sub-samples per output pixel (default: automatic)")
+    rot.add_argument("--matrix", metavar="M", type=_args.reals((9,)), help="rotate by a 3×3 matrix: 9 numbers, row by row, comma-separated")
+    p.add_argument("--supersample", type=_args.integer(1, 64), metavar="K",
+                   help="K×K sub-samples per output pixel, 1 … 64 (default: automatic)")
     p.add_argument("--filter", choices=("bilinear", "nearest"), default="bilinear", help="source lookup filter")
     p.add_argument("--half", action="store_true", help="write OpenEXR as half float")
     p.add_argument("--mask-out", metavar="PNG", help="write a mask: white = no data (outside the ball / "
@@ -50,9 +50,9 @@ def register(subparsers) -> None:
     p.add_argument("--crop-ball", action="store_true",
                    help="input is an uncropped photograph of a mirror ball: find (or take --center/--radius), "
                         "crop, fill the hidden region around −Z")
-    p.add_argument("--center", metavar="X,Y", help="ball centre in pixels (x = column, y = row; pixel centres at integers)")
-    p.add_argument("--radius", type=float, metavar="R", help="ball radius in pixels")
-    p.add_argument("--hidden-deg", type=float, default=20.0,
+    p.add_argument("--center", metavar="X,Y", type=_args.reals((2,)), help="ball centre in pixels (x = column, y = row; pixel centres at integers)")
+    p.add_argument("--radius", type=_args.real(0, lo_open=True), metavar="R", help="ball radius in pixels")
+    p.add_argument("--hidden-deg", type=_args.real(0, 90, hi_open=True), default=20.0,
                    help="half-angle (degrees) of the cone behind the ball that is filled and masked (default 20)")
     cal = p.add_mutually_exclusive_group()
     cal.add_argument("--scale", metavar="R,G,B", help="multiply the radiance by r,g,b (a radiometric calibration)")
@@ -63,19 +63,11 @@ def register(subparsers) -> None:
                    help="set negative input values to 0 (default: keep the tiny ones lossy compression leaves, "
                         "refuse a map with more than 1e-4 of its sum negative)")
     p.add_argument("--preview", metavar="PNG", help="also write an sRGB PNG preview of the output")
-    p.add_argument("--exposure", type=float, metavar="EV", help="preview exposure in stops (default: automatic)")
+    p.add_argument("--exposure", type=_args.real(-64, 64), metavar="EV",
+                   help="preview exposure in stops (default: automatic)")
+    add_force_flag(p)
     add_output_flags(p)
     p.set_defaults(func=run)
-
-
-def _numbers(text: str, n: int, flag: str) -> list[float]:
-    try:
-        vals = [float(t) for t in text.replace(" ", "").split(",") if t != ""]
-    except ValueError:
-        raise IblkitError(f"{flag} needs {n} comma-separated numbers, got '{text}'") from None
-    if len(vals) != n or not all(np.isfinite(vals)):
-        raise IblkitError(f"{flag} needs {n} finite comma-separated numbers, got '{text}'")
-    return vals
 
 
 def _size(text: str | None):
@@ -85,200 +77,125 @@ def _size(text: str | None):
     try:
         if "x" in t:
             w, h = (int(v) for v in t.split("x"))
-            if w < 2 or h < 2:
+            if not (2 <= w <= 1 << 17 and 2 <= h <= 1 << 17):
                 raise ValueError
             return (h, w)
         n = int(t)
-        if n < 2:
+        if not 2 <= n <= 1 << 17:
             raise ValueError
         return n
     except ValueError:
-        raise IblkitError(f"--size must be WxH or N (integers ≥ 2), got '{text}'") from None
+        raise IblkitError(f"--size must be WxH or N (integers 2 … 131072), got '{text}'", path="--size") from None
 
 
 def _check_paths(args) -> None:
-    src, out = Path(args.input), Path(args.output)
-    if out.exists() and src.exists() and os.path.samefile(src, out):
-        raise IblkitError("output would overwrite the input", path=out, hint="choose another output name")
     from iblkit.io import SUPPORTED_WRITE
-    for p in [out] + ([Path(args.mask_out)] if args.mask_out else []):
-        if p.suffix.lower() not in SUPPORTED_WRITE:
-            raise IblkitError(f"cannot write '{p.suffix}' files", path=p, hint="use one of " + ", ".join(SUPPORTED_WRITE))
-    if args.mask_out and Path(args.mask_out).resolve() in (out.resolve(), src.resolve()):
-        raise IblkitError("--mask-out must differ from the input and the output", path=args.mask_out)
-    if args.preview:
-        pv = Path(args.preview)
-        if pv.suffix.lower() != ".png":
-            raise IblkitError(f"the preview is a PNG, not '{pv.suffix}'", path=pv)
-        if pv.resolve() in (out.resolve(), src.resolve()) or \
-                (args.mask_out and pv.resolve() == Path(args.mask_out).resolve()):
-            raise IblkitError("--preview must differ from the input, the output and the mask", path=pv)
+    for flag, p in (("output", args.output), ("--mask-out", args.mask_out)):
+        _args.check_suffix(p, SUPPORTED_WRITE, flag, "an image")
+    _args.check_suffix(args.preview, (".png",), "--preview", "PNG")
+    _args.check_outputs(files={"output": args.output, "--mask-out": args.mask_out, "--preview": args.preview},
+                        inputs=[args.input, args.calibration])
     if args.exposure is not None and not args.preview:
-        raise IblkitError("--exposure sets the preview's exposure: give --preview PNG too")
-    if args.exposure is not None and not np.isfinite(args.exposure):
-        raise IblkitError(f"--exposure must be a finite number of stops, got {args.exposure}")
-
-
-@contextlib.contextmanager
-def _about(path):
-    """Name *path* in an IblkitError raised about the input's pixels."""
-    try:
-        yield
-    except IblkitError as e:
-        if e.path is None:
-            raise IblkitError(e.message, path=path, hint=e.hint, exit_code=e.exit_code) from None
-        raise
+        raise IblkitError("--exposure sets the preview's exposure: give --preview PNG too", path="--exposure")
+    if (args.center is None) != (args.radius is None):
+        raise IblkitError("--center and --radius go together", path="--center" if args.center is None else "--radius",
+                          hint="give both, or neither to find the ball")
+    if (args.center or args.radius) and not args.crop_ball:
+        raise IblkitError("--center/--radius need --crop-ball", path="--center")
 
 
 def run(args) -> int:
     try:
         return _run(args)
     except MemoryError:
-        from iblkit.errors import IblkitError
         raise IblkitError("not enough memory for the conversion", hint="use a smaller --size or fewer/smaller "
                           "inputs, or free memory") from None
 
 
+def _check_workload(args, dst, size) -> None:
+    """The estimate from the header alone: the output's pixels (about the input's without --size)."""
+    from iblkit.io import read_header
+    from iblkit.probe.convert import output_shape
+    info = read_header(args.input)
+    h, w = output_shape(dst, None, dst, size) if size is not None else (info.height, info.width)
+    wl = _workload.resample_workload(float(h) * w, info.channels, args.supersample)
+    wl.bytes += info.width * info.height * info.channels * 4.0 * 3  # decoded, and a float64 copy
+    _workload.check(wl, args)
+
+
 def _run(args) -> int:
     from iblkit import probe
-    from iblkit.io import load_image, write_image
+    from iblkit.io import atomic_output_set, load_image, write_image
+    from iblkit.probe.convert import convert_probe
     t0 = time.perf_counter()
     _check_paths(args)
     size = _size(args.size)
+    rotation = None
     if args.rotate:
-        rotation = probe.as_rotation(_numbers(args.rotate, 3, "--rotate"))
+        rotation = probe.as_rotation(args.rotate)
     elif args.matrix:
-        rotation = probe.as_rotation(_numbers(args.matrix, 9, "--matrix"))
-    else:
-        rotation = None
-    if (args.center is None) != (args.radius is None):
-        raise IblkitError("--center and --radius go together", hint="give both, or neither to find the ball")
-    if (args.center or args.radius) and not args.crop_ball:
-        raise IblkitError("--center/--radius need --crop-ball")
-    image = load_image(args.input, normalize=True)
-    pixels = image.pixels
-    if not image.is_float and image.bits <= 8 and not (args.quiet or args.json):
-        print(f"iblkit convert: note: {args.input} is an 8-bit image, gamma-encoded in practice: it is resampled "
-              "as it is (code values / 255), not as radiance; assemble an HDR first for lighting",
-              file=sys.stderr)
-    if not np.all(np.isfinite(pixels)):
-        bad = int((~np.isfinite(pixels)).any(axis=-1).sum())
-        raise IblkitError(f"image contains NaN or Inf values in {bad} pixel{'s' if bad != 1 else ''}", path=args.input,
-                          hint="fix or mask those pixels first")
-    # Lossy OpenEXR compression (DWAA/DWAB: the Blender/Poly Haven maps) leaves tiny negative values, ≤ 4e-6 of
-    # the map's absolute sum on the shared data; they pass through untouched (the resampling is linear). More
-    # than 1e-4 of it is no compression noise but a broken map: refused unless --clamp-negative.
-    n_neg = int((pixels < 0).any(axis=-1).sum()) if image.is_float else 0
-    clamped = 0
-    if n_neg:
-        rgb = pixels[..., :3] if pixels.shape[2] >= 3 else pixels
-        share = float(-np.minimum(rgb, 0).sum(dtype=np.float64) / max(np.abs(rgb).sum(dtype=np.float64), 1e-300))
-        if args.clamp_negative:
-            pixels, clamped = np.maximum(pixels, 0.0), n_neg
-        elif share > 1e-4:
-            raise IblkitError(f"image holds negative values in {n_neg} pixel{'s' if n_neg != 1 else ''} "
-                              f"(min {float(pixels.min()):.4g}, {share:.2%} of the absolute sum): radiance "
-                              f"cannot be negative", path=args.input,
-                              hint="fix the export, or pass --clamp-negative to set them to 0")
+        rotation = probe.as_rotation(args.matrix)
+    if args.dst is None and not args.crop_ball:
+        raise IblkitError("--to FMT is required", path="--to",
+                          hint="e.g. --to latlong; formats: " + ", ".join(probe.FORMATS))
+    dst = probe.resolve(args.dst or "mirrorball", args.dst_conv)
+    src = probe.resolve(args.src, args.src_conv) if args.src and not args.crop_ball else None
     scale = None
     if args.scale or args.calibration:
-        from iblkit.capture import apply_calibration, calibration_scale, load_calibration, parse_scale
+        from iblkit.capture import calibration_scale, load_calibration, parse_scale
         scale = parse_scale(args.scale) if args.scale else calibration_scale(load_calibration(args.calibration))
-        if pixels.shape[2] == 4:  # leave alpha alone
-            scale = np.append(scale, 1.0)
-        with _about(args.input):
-            pixels = apply_calibration(pixels, scale if pixels.shape[2] != 1 else scale[:1])
-    summary: dict = {"input": str(args.input), "output": str(args.output),
-                     "scale": None if scale is None else np.asarray(scale).tolist(), "negative_pixels": n_neg,
-                     "clamped_pixels": clamped}
-    if args.dst is None and not args.crop_ball:
-        raise IblkitError("--to FMT is required", hint="e.g. --to latlong; formats: " + ", ".join(probe.FORMATS))
-    dst = probe.resolve(args.dst or "mirrorball", args.dst_conv)
-    crop_mask = None
-    if args.crop_ball:
-        from iblkit.probe.ball import crop_ball
-        circle = None
-        if args.center is not None:
-            cx, cy = _numbers(args.center, 2, "--center")
-            circle = (cx, cy, float(args.radius))
-        direct = dst.fmt == "mirrorball" and rotation is None  # crop straight to the requested size
-        crop_n = None
-        if direct and size is not None:
-            if isinstance(size, tuple) and size[0] != size[1]:
-                raise IblkitError(f"a mirror-ball image is square; got --size {args.size}")
-            crop_n = size if isinstance(size, int) else size[0]
-        with _about(args.input):
-            pixels, crop_mask, circle = crop_ball(pixels, circle, size=crop_n, hidden_deg=args.hidden_deg)
-        _, on_ball = probe.directions("mirrorball", pixels.shape[0], pixels.shape[1])
-        summary["ball"] = {"center": [circle.x, circle.y], "radius": circle.radius,
-                           "found": args.center is None, "hidden_deg": args.hidden_deg,
-                           "hidden_pixels": int((crop_mask & on_ball).sum())}
-        src = probe.Mapping("mirrorball", None)
-    else:
-        direct = False
-        src = probe.resolve(args.src, args.src_conv) if args.src else None
-        with _about(args.input):
-            if src is None:
-                src = probe.detect_format(image)
-                if args.src_conv:
-                    src = probe.resolve(src.fmt, args.src_conv)
-                guessed = not (image.metadata.get("iblkit:format") or image.envmap)
-                if guessed and src.fmt == "mirrorball" and not (args.quiet or args.json):
-                    print(f"iblkit convert: note: {args.input} has no format metadata; a square image is taken "
-                          "as a mirror ball (give --from angular for an angular map)", file=sys.stderr)
-            probe.check_shape(src.fmt, pixels.shape[0], pixels.shape[1], src.convention)
-    p_in = probe.integrate(pixels, src.fmt, src.convention)
-    if direct:
-        out, mask = pixels, crop_mask
-    else:
-        out = probe.resample(pixels, src.fmt, dst.fmt, size, rotation, src_convention=src.convention,
-                             dst_convention=dst.convention, supersample=args.supersample, filter=args.filter)
-        _, valid = probe.directions(dst.fmt, out.shape[0], out.shape[1], dst.convention)
-        mask = ~valid
-        if crop_mask is not None:  # carry the crop's mask through: any sub-sample on a masked texel → masked
-            m = probe.resample(crop_mask.astype(np.float32), "mirrorball", dst.fmt, out.shape[:2], rotation,
-                               dst_convention=dst.convention, supersample=2, filter="nearest")[..., 0] > 0
-            mask = mask | m
-    p_out = probe.integrate(out, dst.fmt, dst.convention)
-    meta = probe.envmap_metadata(dst.fmt, dst.convention) if Path(args.output).suffix.lower() == ".exr" else None
-    if Path(args.output).suffix.lower() not in (".exr", ".hdr", ".pfm") and float(out.max(initial=0)) > 1.0 \
-            and not (args.quiet or args.json):
-        print(f"iblkit convert: note: {args.output} is an 8/16-bit format; values above 1 are clipped "
-              f"(max {float(out.max()):.3g}); write .exr to keep the dynamic range", file=sys.stderr)
-    if args.half and Path(args.output).suffix.lower() == ".exr":
+    _check_workload(args, dst, size)
+    image = load_image(args.input, normalize=True)
+    circle = None
+    if args.center is not None:
+        circle = (args.center[0], args.center[1], float(args.radius))
+    conv = convert_probe(image, dst, src=src, src_convention=None if args.src else args.src_conv, size=size,
+                         rotation=rotation, scale=scale, clamp_negative=args.clamp_negative,
+                         crop_ball=args.crop_ball, circle=circle, hidden_deg=args.hidden_deg,
+                         supersample=args.supersample, filter=args.filter)
+    out, mask, src = conv.pixels, conv.mask, conv.src
+    quiet = args.quiet or args.json
+    notes = list(conv.notes)
+    ext = Path(args.output).suffix.lower()
+    meta = probe.envmap_metadata(dst.fmt, dst.convention) if ext == ".exr" else None
+    if ext not in (".exr", ".hdr", ".pfm") and float(out.max(initial=0)) > 1.0:
+        notes.append(f"{args.output} is an 8/16-bit format; values above 1 are clipped "
+                     f"(max {float(out.max()):.3g}); write .exr to keep the dynamic range")
+    if not quiet:
+        for n in notes:
+            print(f"iblkit convert: note: {n}", file=sys.stderr)
+    if args.half and ext == ".exr":
         from iblkit.io.images import check_half_range
         check_half_range(args.output, out)
-    written = []
-    try:
+    summary: dict = {"input": str(args.input), "output": str(args.output),
+                     "scale": None if conv.scale is None else np.asarray(conv.scale).tolist(),
+                     "negative_pixels": conv.negative_pixels, "clamped_pixels": conv.clamped_pixels,
+                     "notes": notes}
+    if conv.ball is not None:
+        summary["ball"] = conv.ball
+    with atomic_output_set():  # the output, its mask and its preview: all or none
         write_image(args.output, out, half=args.half, metadata=meta)
-        written.append(Path(args.output))
         if args.mask_out:
             write_image(args.mask_out, mask.astype(np.float32))
-            written.append(Path(args.mask_out))
         if args.preview:
             from iblkit.io import write_preview
             from iblkit.io.preview import auto_exposure
             ev = args.exposure if args.exposure is not None else auto_exposure(out, mask=~mask)
             write_preview(args.preview, out, exposure=ev)
             summary["preview"], summary["preview_exposure"] = str(args.preview), ev
-    except BaseException:
-        for w in written:
-            w.unlink(missing_ok=True)
-        raise
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.where(p_in != 0, p_out / p_in, np.nan)
+    ratio = conv.power_ratio
     summary.update({
         "from": src.fmt, "from_convention": src.convention, "to": dst.fmt, "to_convention": dst.convention,
         "width": int(out.shape[1]), "height": int(out.shape[0]),
-        "rotation": (np.eye(3) if rotation is None else rotation).round(12).tolist(),
-        "power_in": p_in.tolist(), "power_out": p_out.tolist(), "power_ratio": ratio.tolist(),
+        "rotation": conv.rotation.round(12).tolist(),
+        "power_in": conv.power_in.tolist(), "power_out": conv.power_out.tolist(), "power_ratio": ratio.tolist(),
         "mask": args.mask_out, "masked_pixels": int(mask.sum()), "seconds": round(time.perf_counter() - t0, 3)})
-    conv = f" ({dst.convention})" if dst.convention else ""
-    sconv = f" ({src.convention})" if src.convention else ""
-    line = (f"{args.input} [{src.fmt}{sconv}] → {args.output} [{dst.fmt}{conv}, {out.shape[1]}×{out.shape[0]}]; "
+    c = f" ({dst.convention})" if dst.convention else ""
+    sc = f" ({src.convention})" if src.convention else ""
+    line = (f"{args.input} [{src.fmt}{sc}] → {args.output} [{dst.fmt}{c}, {out.shape[1]}×{out.shape[0]}]; "
             f"power ratio {', '.join(f'{r:.5f}' for r in np.atleast_1d(ratio))}")
-    if args.crop_ball:
-        b = summary["ball"]
+    if conv.ball is not None:
+        b = conv.ball
         line = (f"ball at ({b['center'][0]:.2f}, {b['center'][1]:.2f}) r = {b['radius']:.2f} px"
                 f"{' (found)' if b['found'] else ''}; " + line)
     report(args, summary, line)

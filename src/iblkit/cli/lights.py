@@ -2,21 +2,24 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
-from iblkit.cli import add_output_flags, report
+from iblkit.cli import _args, _workload, add_force_flag, add_output_flags, report
 from iblkit.errors import IblkitError
 
 
 def _threshold(text: str):
     """``350`` (luminance, map units) or ``20x`` (times the map's mean luminance)."""
     t = text.strip().lower()
+    relative = t.endswith("x")
     try:
-        if t.endswith("x"):
-            return ("relative", float(t[:-1]))
-        return ("absolute", float(t))
+        value = float(t[:-1] if relative else t)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number or a multiple like '20x', got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive finite number (or multiple like '20x'), got {text!r}")
+    return ("relative" if relative else "absolute", value)
 
 
 def register(subparsers) -> None:
@@ -31,7 +34,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--method", choices=("median-cut", "variance", "kmeans"), default="median-cut",
                    help="how to cluster the map into lights (default: median-cut)")
-    p.add_argument("--count", "-n", type=int, default=None,
+    p.add_argument("--count", "-n", type=_args.integer(1), default=None,
                    help="number of lights (exactly; default 16). With --sources/--regions: also sample the "
                         "residual into this many lights")
     src = p.add_mutually_exclusive_group()
@@ -46,11 +49,14 @@ def register(subparsers) -> None:
                         "(default 20x)")
     p.add_argument("--fill", choices=("harmonic", "border-mean", "none"), default="harmonic",
                    help="how the source regions are filled in the residual map (default: harmonic)")
-    p.add_argument("--min-pixels", type=int, default=1, help="drop thresholded sources smaller than this")
-    p.add_argument("--grow", type=int, default=0, help="grow thresholded sources by this many pixels")
+    p.add_argument("--min-pixels", type=_args.integer(1, 1 << 30), default=1,
+                   help="drop thresholded sources smaller than this (≥ 1)")
+    p.add_argument("--grow", type=_args.integer(0, 1024), default=0,
+                   help="grow thresholded sources by this many pixels, 0 … 1024")
     p.add_argument("--format", dest="fmt", default=None,
                    help="probe format (latlong, mirrorball, angular, cube, cross, octahedral, or a lat-long "
                         "convention such as openexr, blender, mitsuba); default: detect")
+    add_force_flag(p)
     add_output_flags(p)
     p.set_defaults(func=run)
 
@@ -63,9 +69,14 @@ def run(args) -> int:
                           path="--threshold")
     out = Path(args.out)
     probe = Path(args.probe)
-    if out.exists() and not out.is_dir():
-        raise IblkitError("output exists and is not a folder", path=out)
+    if (args.min_pixels != 1 or args.grow) and not args.sources:
+        raise IblkitError("--min-pixels and --grow apply to thresholded sources: give --sources too",
+                          path="--grow" if args.grow else "--min-pixels")
+    _args.check_outputs(folders={"--out": out}, inputs=[probe, args.regions])
     pr = load_latlong(probe, args.fmt)
+    if args.method == "kmeans":
+        h, w = pr.radiance.shape[:2]
+        _workload.check(_workload.kmeans_workload(h * w, args.count or 16), args)
     thr = rel = None
     if args.threshold is not None:
         kind, value = args.threshold
@@ -74,12 +85,15 @@ def run(args) -> int:
                         regions=args.regions, regions_mapping=pr.mapping, regions_shape=pr.source_shape,
                         threshold=thr, relative_threshold=rel, fill=args.fill,
                         min_pixels=args.min_pixels, grow=args.grow)
-    # Everything is computed before the first file is written: a bad input leaves no output.
-    files = export_lights(out, ex.lights, source_image=probe, residual=ex.residual,
-                          residual_in_json=ex.residual_in_json)
-    if ex.cluster_labels is not None:
-        from iblkit.lights import write_labels
-        files["cluster_labels"] = str(write_labels(out / "cluster_labels.exr", ex.cluster_labels))
+    # Everything is computed before the first file is written, and the files are written as one set.
+    from iblkit.io import atomic_output_set
+    with atomic_output_set() as outputs:
+        outputs.make_folder(out)
+        files = export_lights(out, ex.lights, source_image=probe, residual=ex.residual,
+                              residual_in_json=ex.residual_in_json)
+        if ex.cluster_labels is not None:
+            from iblkit.lights import write_labels
+            files["cluster_labels"] = str(write_labels(out / "cluster_labels.exr", ex.cluster_labels))
     n_area = int(ex.lights.illum.sum())
     summary = {"lights": len(ex.lights), "area_lights": n_area, "method": ex.lights.method,
                "probe_mapping": pr.mapping, "map_power": ex.map_power.tolist(),

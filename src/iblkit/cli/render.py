@@ -1,61 +1,79 @@
 """``iblkit render scene.json --out render.exr``: path-trace a scene file."""
 from __future__ import annotations
 
-import argparse
+from pathlib import Path
 
-from iblkit.cli import add_output_flags, report
+from iblkit.cli import _args, _workload, add_force_flag, add_output_flags, report
 from iblkit.errors import IblkitError
 
-
-def _int(name):
-    def conv(s):
-        try:
-            return int(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {s!r}") from None
-    return conv
+AOV_NAMES = ("albedo", "normal", "depth", "mask")
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("render", help="path-trace a scene file (IBL + explicit sun)",
                               description="Render a TOML/JSON scene (docs/scene-format.md) with iblkit's "
-                                          "Mitsuba 3 integrator to a float32 EXR.",
+                                          "Mitsuba 3 integrator to a float32 EXR. Writes --out and, with --aov, "
+                                          "one EXR per AOV beside it (<stem>.albedo.exr, <stem>.normal.exr, "
+                                          "<stem>.depth.exr; the mask is the alpha of the coverage), and the "
+                                          "--preview PNG; all of them or none.",
                               epilog="example: iblkit render scene.toml --out render.exr --spp 256 "
                                      "--aov albedo,normal,depth,mask --preview render.png")
     p.add_argument("scene", help="scene file (.json or .toml)")
-    p.add_argument("--out", "-o", required=True, help="output radiance image (.exr)")
-    p.add_argument("--spp", type=_int("--spp"), default=None, help="samples per pixel (default: the scene's render.spp, else 64)")
-    p.add_argument("--time", type=float, default=None, metavar="S",
+    p.add_argument("--out", "-o", required=True, help="output radiance image (.exr, .hdr or .pfm); its folder must exist")
+    p.add_argument("--spp", type=_args.spp(), default=None,
+                   help="samples per pixel, 1 … 2^24 (default: the scene's render.spp, else 64)")
+    p.add_argument("--time", type=_args.real(0, 30 * 86400, lo_open=True), default=None, metavar="S",
                    help="time budget in seconds: progressive passes until it is spent (--spp or the scene's "
                         "render.spp, if given, caps the samples)")
-    p.add_argument("--seed", type=_int("--seed"), default=None, help="random seed (same seed, same image)")
-    p.add_argument("--max-depth", type=_int("--max-depth"), default=None,
+    p.add_argument("--seed", type=_args.seed(), default=None,
+                   help=f"random seed 0 … {_args.MAX_SEED} (same seed, same image)")
+    p.add_argument("--max-depth", type=_args.max_depth(), default=None,
                    help="path vertices after the camera (Mitsuba convention: 2 = direct light only, "
                         "-1 = unbounded; Cycles max_bounces B ↔ --max-depth B+2)")
     p.add_argument("--aov", default="", help="comma-separated AOVs to write next to --out: "
                                              "albedo,normal,depth,mask")
     p.add_argument("--preview", default=None, help="also write a tone-mapped PNG preview here")
+    add_force_flag(p)
     add_output_flags(p)
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from pathlib import Path
+def _aovs(text: str) -> tuple:
+    aovs = tuple(a.strip() for a in text.split(",") if a.strip())
+    for a in aovs:
+        if a not in AOV_NAMES:
+            import difflib
+            m = difflib.get_close_matches(a, AOV_NAMES, n=1)
+            raise IblkitError(f"unknown AOV {a!r}", path="--aov",
+                              hint=f"did you mean {m[0]!r}?" if m else "AOVs: " + ", ".join(AOV_NAMES))
+    return aovs
 
+
+def run(args) -> int:
+    from iblkit.io import atomic_output_set
     from iblkit.render import load_scene, render, write_render
     out = Path(args.out)
-    if out.suffix.lower() not in (".exr", ".hdr", ".pfm"):
-        raise IblkitError("--out must be a float image (.exr, .hdr or .pfm)", path=out)
-    aovs = tuple(a.strip() for a in args.aov.split(",") if a.strip())
+    _args.check_suffix(out, (".exr", ".hdr", ".pfm"), "--out", "float image")
+    _args.check_suffix(args.preview, (".png",), "--preview", "PNG")
+    aovs = _aovs(args.aov)
+    aov_files = {f"--aov {a}": out.with_name(f"{out.stem}.{a}{out.suffix}") for a in aovs if a != "mask"}
     scene = load_scene(args.scene)
-    inputs = set(scene.input_files())
-    for target in (out, args.preview):
-        if target is not None and str(Path(target).resolve()) in inputs:
-            raise IblkitError("refusing to overwrite an input of the scene", path=target,
-                              hint="write the render somewhere else")
+    _args.check_outputs(files={"--out": out, "--preview": args.preview, **aov_files},
+                        inputs=[args.scene, *scene.input_files()])
+    cam, r = scene.spec["camera"], scene.spec["render"]
+    crop = cam.get("crop")
+    h, w = (crop[2], crop[3]) if crop else (cam["height"], cam["width"])
+    if args.time is None:
+        spp = args.spp or r.get("spp") or 64
+        _workload.check(_workload.render_workload(w, h, spp, flag="--spp" if args.spp else f"{args.scene}: "
+                                                  "render.spp / camera size"), args)
+    else:
+        _workload.check(_workload.Workload(f"{w}×{h} px for {args.time:g} s", args.time,
+                                           _workload.render_workload(w, h, 16).bytes, "--time"), args)
     res = render(scene, spp=args.spp, seed=args.seed, aovs=aovs, time_budget=args.time,
                  max_depth=args.max_depth)
-    written = write_render(res, out, preview=args.preview, aovs=bool(aovs))
+    with atomic_output_set():
+        written = write_render(res, out, preview=args.preview, aovs=bool(aovs))
     h, w = res.image.shape[:2]
     summary = {"out": str(out), "files": written, "width": w, "height": h, "spp": res.spp, "seed": res.seed,
                "passes": res.passes, "seconds": round(res.seconds, 3),

@@ -3,20 +3,13 @@ from __future__ import annotations
 
 import argparse
 
-from iblkit.cli import add_output_flags, report
+from iblkit.cli import _args, add_output_flags, report
 from iblkit.errors import IblkitError
 
 
-def _triple(text: str, name: str):
-    try:
-        vals = [float(x) for x in text.replace(" ", "").split(",") if x]
-    except ValueError:
-        raise IblkitError(f"cannot parse {text!r} as numbers", path=name, hint="e.g. 0.32,0.333,0.346") from None
-    if len(vals) == 1:
-        vals = vals * 3
-    if len(vals) != 3:
-        raise IblkitError(f"needs one or three comma-separated numbers, got {len(vals)}", path=name)
-    return vals
+def _rgb(values):
+    """A parsed 1-or-3 list as three numbers."""
+    return values * 3 if len(values) == 1 else values
 
 
 def register(subparsers) -> None:
@@ -33,29 +26,31 @@ def register(subparsers) -> None:
                      help="its never-recorded pixels (nonzero = never recorded); default: find the clipped plateau")
     src.add_argument("--diffuse", metavar="HDR", help="diffuse gray sphere, same framing (assembled, DN/s)")
     src.add_argument("--diffuse-mask", metavar="IMG", help="the gray sphere's never-recorded pixels")
-    src.add_argument("--reflectance", metavar="R,G,B", help="the gray paint's reflectance")
-    src.add_argument("--mirror-reflectivity", metavar="R,G,B", default="1,1,1", help="the mirror ball's reflectivity")
-    src.add_argument("--lens-ratio", metavar="R,G,B", default="1,1,1",
+    src.add_argument("--reflectance", metavar="R,G,B", type=_args.reals((1, 3), 0, 1, lo_open=True),
+                     help="the gray paint's reflectance, each in (0, 1]")
+    src.add_argument("--mirror-reflectivity", metavar="R,G,B", default=[1.0, 1.0, 1.0],
+                     type=_args.reals((1, 3), 0, 1, lo_open=True), help="the mirror ball's reflectivity, each in (0, 1]")
+    src.add_argument("--lens-ratio", metavar="R,G,B", default=[1.0, 1.0, 1.0], type=_args.reals((1, 3), 0, 1e6, lo_open=True),
                      help="plate lens / probe lens transmission ratio (the probe and sphere are multiplied by it)")
     sun = p.add_argument_group("the sun")
-    sun.add_argument("--sun-diameter", type=float, default=None, metavar="DEG",
-                     help="angular diameter (default: the shoot's, else 0.53)")
-    sun.add_argument("--direction", metavar="X,Y,Z", help="use this sun direction (probe frame)")
+    sun.add_argument("--sun-diameter", type=_args.real(0, 20, lo_open=True), default=None, metavar="DEG",
+                     help="angular diameter in (0, 20] degrees (default: the shoot's, else 0.53)")
+    sun.add_argument("--direction", metavar="X,Y,Z", type=_args.reals((3,)), help="use this sun direction (probe frame)")
     sun.add_argument("--time", metavar="ISO8601",
                      help="date and time of the shoot (solar position; UTC if no zone): the sun's direction when "
                           "none is detected or given, else a cross-check (the angle is reported)")
-    sun.add_argument("--lat", type=float, metavar="DEG", help="latitude (north positive)")
-    sun.add_argument("--lon", type=float, metavar="DEG", help="longitude (east positive)")
-    sun.add_argument("--north-yaw", type=float, default=0.0, metavar="DEG",
+    sun.add_argument("--lat", type=_args.real(-90, 90), metavar="DEG", help="latitude in [−90, 90] (north positive)")
+    sun.add_argument("--lon", type=_args.real(-180, 180), metavar="DEG", help="longitude in [−180, 180] (east positive)")
+    sun.add_argument("--north-yaw", type=_args.real(-360, 360), default=0.0, metavar="DEG",
                      help="north in the probe frame: degrees from −Z towards +X about +Y")
     sun.add_argument("--alpha-method", choices=("wls", "region_mean"), default="wls",
                      help="which α goes into the outputs (both are reported)")
     sun.add_argument("--require-sun", action="store_true", help="fail (exit 3) when no sun is found")
     p.add_argument("--rotate", metavar="DEG|9 NUMBERS", help="map sun.json/sun.rad directions to a world frame")
-    p.add_argument("--integration-size", type=int, default=128, metavar="N",
-                   help="probe blocks across for the exact irradiance sum (0: every pixel)")
+    p.add_argument("--integration-size", type=_args.integer(0, 4096), default=128, metavar="N",
+                   help="probe blocks across for the exact irradiance sum, 0 … 4096 (0: every pixel)")
     p.add_argument("--no-figure", action="store_true", help="skip the verification PNG")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing; its parent must exist)")
     add_output_flags(p)
     p.set_defaults(func=run)
 
@@ -67,6 +62,12 @@ def _solar(args):
     if not all(given):
         raise IblkitError("the solar position needs --time, --lat and --lon together", path="--time",
                           hint="e.g. --time 2003-06-21T10:30:00+02:00 --lat 43.27 --lon -2.93 --north-yaw 15")
+    import datetime
+    try:
+        datetime.datetime.fromisoformat(args.time.replace("Z", "+00:00"))
+    except ValueError:
+        raise IblkitError(f"not an ISO 8601 date and time: {args.time!r}", path="--time",
+                          hint="e.g. 2003-06-21T10:30:00+02:00") from None
     return {"time": args.time, "latitude": args.lat, "longitude": args.lon, "north_yaw_deg": args.north_yaw}
 
 
@@ -76,9 +77,14 @@ def run(args) -> int:
     from iblkit.sun import (calibrate_sun_inputs, recover_sun, recover_sun_from_shoot, rotation_matrix,
                             write_sun_outputs)
 
+    solar = _solar(args)
+    if args.direction is not None and not any(args.direction):
+        raise IblkitError("--direction must not be the zero vector", path="--direction")
+    inputs = [args.shoot, args.probe, args.probe_mask, args.diffuse, args.diffuse_mask]
+    _args.check_outputs(folders={"--out": args.out}, inputs=inputs)
     rotation = rotation_matrix(args.rotate) if args.rotate else None
-    kw = dict(direction=_triple(args.direction, "--direction") if args.direction else None,
-              solar=_solar(args), alpha_method=args.alpha_method, require_sun=args.require_sun,
+    kw = dict(direction=args.direction,
+              solar=solar, alpha_method=args.alpha_method, require_sun=args.require_sun,
               integration_size=args.integration_size or None)
     if args.sun_diameter is not None:
         kw["diameter_deg"] = args.sun_diameter
@@ -114,11 +120,15 @@ def run(args) -> int:
             if m.shape[:2] != shape:
                 raise IblkitError(f"mask is {m.shape[1]}×{m.shape[0]}, its image {shape[1]}×{shape[0]}", path=path)
             masks.append(np.any(m > 0.5, axis=-1))
-        p, g = calibrate_sun_inputs(probe, gray, _triple(args.mirror_reflectivity, "--mirror-reflectivity"),
-                                    _triple(args.reflectance, "--reflectance"),
-                                    _triple(args.lens_ratio, "--lens-ratio"))
+        p, g = calibrate_sun_inputs(probe, gray, _rgb(args.mirror_reflectivity), _rgb(args.reflectance),
+                                    _rgb(args.lens_ratio))
         res = recover_sun(p, masks[0], g, masks[1], **kw)
-    paths = write_sun_outputs(res, args.out, rotation=rotation, figure=not args.no_figure)
+    from pathlib import Path
+
+    from iblkit.io import atomic_output_set
+    with atomic_output_set() as outputs:
+        outputs.make_folder(Path(args.out))
+        paths = write_sun_outputs(res, args.out, rotation=rotation, figure=not args.no_figure)
     summary = dict(res.report(), outputs=paths)
     if res.found:
         d = summary["direction"]

@@ -12,15 +12,14 @@ PFM). This module adds what the pipeline needs on top:
 """
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from iblkit.errors import IblkitError
+from iblkit.io.atomic import atomic_output  # noqa: F401  (re-exported: every writer's temp + rename)
 
 #: Camera RAW extensions, decoded by LibRaw (rawpy) linearly: see :mod:`iblkit.io.raw`.
 RAW_EXTENSIONS = (".dng", ".cr2", ".cr3", ".crw", ".nef", ".nrw", ".arw", ".srf", ".sr2", ".raf", ".orf",
@@ -274,30 +273,6 @@ def _select_channels(pixels: np.ndarray, channels: int | None, path) -> np.ndarr
         return np.ascontiguousarray(pixels[:, :, :1]) if c == 2 else \
             np.ascontiguousarray(pixels[:, :, :3].mean(axis=2, keepdims=True))
     raise IblkitError(f"cannot give {channels} channels from a {c}-channel image", path=path)
-
-
-@contextlib.contextmanager
-def atomic_output(path: str | os.PathLike, *, suffix: str | None = None):
-    """Yield a temporary path beside *path*; rename it into place on success.
-
-    A crash or exception leaves no half-written file, and the original (if
-    any) untouched.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix, dir=path.parent)
-    os.close(fd)
-    # mkstemp makes the file private (0600); give the output the usual umask permissions
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    try:
-        yield Path(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 HALF_MAX = 65504.0

@@ -6,6 +6,7 @@ and files are written atomically like every other output.
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
@@ -13,15 +14,21 @@ import numpy as np
 
 
 def to_jsonable(o):
-    """Recursively turn numpy arrays/scalars (and tuples, paths) into plain JSON values."""
+    """Recursively turn numpy arrays/scalars (and tuples, paths) into plain JSON values.
+
+    NaN and ±Inf become ``null``: they are not JSON (RFC 8259), and a strict
+    reader refuses a file holding them.
+    """
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
     if isinstance(o, dict):
         return {str(k): to_jsonable(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
         return [to_jsonable(v) for v in o]
     if isinstance(o, np.ndarray):
-        return o.tolist()
+        return to_jsonable(o.tolist())
     if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
+        return to_jsonable(o.item())
     if isinstance(o, os.PathLike):
         return os.fspath(o)
     if o is None or isinstance(o, (str, int, float, bool)):
@@ -45,7 +52,7 @@ def read_json(path: str | os.PathLike, what: str = "JSON file", hint: str | None
 
 def dumps(obj, indent: int | None = None) -> str:
     """``json.dumps`` that understands numpy values."""
-    return json.dumps(to_jsonable(obj), indent=indent)
+    return json.dumps(to_jsonable(obj), indent=indent, allow_nan=False)
 
 
 def write_json(path: str | os.PathLike, obj, indent: int = 2) -> Path:
