@@ -37,7 +37,10 @@ MACBETH_WHITE = 0.86
 
 
 def _rgb(value, name: str, path=None) -> np.ndarray:
-    a = np.atleast_1d(np.asarray(value, dtype=np.float64))
+    try:
+        a = np.atleast_1d(np.asarray(value, dtype=np.float64))
+    except (TypeError, ValueError):
+        raise IblkitError(f"{name} must be 1 or 3 positive finite numbers, got {value!r}", path=path) from None
     if a.size == 1:
         a = np.repeat(a, 3)
     if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a <= 0):

@@ -57,6 +57,79 @@ class Shoot:
         return apply_calibration(self.gray, calibration_scale(self.calibration, "gray"))
 
 
+#: Every key a shoot.json may hold (shared/data/README.md); any other is a typo and refused.
+SHOOT_KEYS = {"exposures", "saturation_dn", "black_level_dn", "calibration", "sun_diameter_deg", "plate", "scene",
+              "probe_frame", "probe_resolution", "gray_resolution", "probe_frames", "units", "notes",
+              "description", "format", "version"}
+SHOOT_CALIBRATION_KEYS = {"mirror_reflectivity", "gray_reflectance", "lens_ratio", "scale"}
+
+
+def _unknown_key(key, allowed, where: str, path) -> IblkitError:
+    import difflib
+    m = difflib.get_close_matches(str(key), sorted(allowed), n=1, cutoff=0.6)
+    return IblkitError(f"unknown key {key!r} in {where}", path=path,
+                       hint=f"did you mean {m[0]!r}?" if m else "allowed: " + ", ".join(sorted(allowed)))
+
+
+def _number(meta, key, path, *, lo=None, lo_open=False, hi=None):
+    v = meta[key]
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+    if ok and lo is not None:
+        ok = v > lo if lo_open else v >= lo
+    if ok and hi is not None:
+        ok = v <= hi
+    if not ok:
+        rule = ("a finite number" + (f" {'>' if lo_open else '≥'} {lo:g}" if lo is not None else "")
+                + (f" and ≤ {hi:g}" if hi is not None else ""))
+        raise IblkitError(f"{key} must be {rule}, got {v!r}", path=path)
+    return float(v)
+
+
+def validate_shoot(meta, path) -> dict:
+    """Check a shoot.json document strictly: known keys only, each of the right type and range.
+
+    Returns *meta*. Raises :class:`IblkitError` naming the file, the key and (for a typo) the key meant.
+    """
+    if not isinstance(meta, dict):
+        raise IblkitError("shoot.json must hold a JSON object", path=path)
+    for k in meta:
+        if k not in SHOOT_KEYS:
+            raise _unknown_key(k, SHOOT_KEYS, "shoot.json", path)
+    exposures = meta.get("exposures")
+    if not isinstance(exposures, dict) or not exposures:
+        raise IblkitError("shoot.json has no 'exposures' {file: seconds}", path=path)
+    for name, t in exposures.items():
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not np.isfinite(t) or t <= 0:
+            raise IblkitError(f"exposure time of {name!r} must be a positive number of seconds, got {t!r}",
+                              path=path)
+        if Path(name).is_absolute() or ".." in Path(name).parts:
+            raise IblkitError(f"exposure file {name!r} must be a file name inside the shoot folder", path=path)
+    if "saturation_dn" in meta and meta["saturation_dn"] is not None:
+        _number(meta, "saturation_dn", path, lo=0, lo_open=True)
+    if "black_level_dn" in meta:
+        black = _number(meta, "black_level_dn", path, lo=0)
+        if meta.get("saturation_dn") is not None and black >= float(meta["saturation_dn"]):
+            raise IblkitError(f"black_level_dn {black:g} must lie below saturation_dn {meta['saturation_dn']}",
+                              path=path)
+    if "sun_diameter_deg" in meta and meta["sun_diameter_deg"] is not None:
+        _number(meta, "sun_diameter_deg", path, lo=0, lo_open=True, hi=20)
+    for key in ("probe_resolution", "gray_resolution"):
+        if key in meta and (isinstance(meta[key], bool) or not isinstance(meta[key], int) or meta[key] < 1):
+            raise IblkitError(f"{key} must be a positive integer, got {meta[key]!r}", path=path)
+    for key in ("plate", "scene"):
+        if key in meta and (not isinstance(meta[key], str) or not meta[key]):
+            raise IblkitError(f"{key} must be a file name in the shoot folder, got {meta[key]!r}", path=path)
+    cal = meta.get("calibration")
+    if cal is not None:
+        if not isinstance(cal, dict):
+            raise IblkitError("calibration must be an object {mirror_reflectivity, gray_reflectance, lens_ratio}",
+                              path=path)
+        for k in cal:
+            if k not in SHOOT_CALIBRATION_KEYS:
+                raise _unknown_key(k, SHOOT_CALIBRATION_KEYS, "shoot.json's calibration", path)
+    return meta
+
+
 def _load_json(path: Path) -> dict:
     from iblkit.io import read_json
     return read_json(path, f"{path.name} file")
@@ -79,10 +152,8 @@ def assemble_shoot(folder: str | os.PathLike, *, response: str = "linear", **kwa
     folder = Path(folder).resolve()
     if not folder.is_dir():
         raise IblkitError("shoot folder not found", path=folder)
-    meta = _load_json(folder / "shoot.json")
-    exposures = meta.get("exposures")
-    if not isinstance(exposures, dict) or not exposures:
-        raise IblkitError("shoot.json has no 'exposures' {file: seconds}", path=folder / "shoot.json")
+    meta = validate_shoot(_load_json(folder / "shoot.json"), folder / "shoot.json")
+    exposures = meta["exposures"]
     sat = meta.get("saturation_dn")
     black = meta.get("black_level_dn", 0.0)
     kw = dict(response=response, saturation=sat, black=black, **kwargs)

@@ -191,3 +191,16 @@ def check_suffix(path, allowed, flag: str, what: str = "file") -> None:
     ext = Path(path).suffix.lower()
     if ext not in allowed:
         raise IblkitError(f"{flag} must be a {what} ({', '.join(allowed)}), not '{Path(path).suffix}'", path=path)
+
+
+def check_shoot(folder, flag: str = "--shoot") -> dict:
+    """Read and strictly check a shoot folder's shoot.json before any work; returns it."""
+    from iblkit.capture.shoot import validate_shoot
+    from iblkit.io import read_json
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise IblkitError("shoot folder not found" if not folder.exists() else "is a file, not a shoot folder",
+                          path=folder, hint=f"give {flag} a shoot folder (layout: shared/data/README.md)")
+    if not (folder / "shoot.json").is_file():
+        raise IblkitError("not a shoot folder (no shoot.json)", path=folder, hint="layout: shared/data/README.md")
+    return validate_shoot(read_json(folder / "shoot.json", "shoot.json"), folder / "shoot.json")

@@ -89,6 +89,9 @@ def _run(args) -> int:
     times = None
     if args.times:
         times = read_times_file(args.times[1:]) if args.times.startswith("@") else parse_times(args.times)
+        if len(times) != len(args.frames):
+            raise IblkitError(f"{len(times)} exposure times given for {len(args.frames)} frames", path="--times",
+                              hint="give exactly one time per frame, in the order of the files")
     scale = None
     if args.scale:
         scale = parse_scale(args.scale)

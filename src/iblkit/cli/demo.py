@@ -48,9 +48,7 @@ def run(args) -> int:
     from iblkit.io import atomic_output_set
     out = Path(args.out)
     if args.shoot is not None:
-        if not (args.shoot / "shoot.json").is_file():
-            raise IblkitError("not a shoot folder (no shoot.json)", path=args.shoot,
-                              hint="layout: shared/data/README.md")
+        _args.check_shoot(args.shoot)
         o, s = out.resolve(), args.shoot.resolve()
         if o == s or o.is_relative_to(s) or s.is_relative_to(o):
             raise IblkitError("--out and --shoot overlap: the demo's files would mix with (or overwrite) the "

@@ -91,6 +91,7 @@ def run(args) -> int:
     if args.shoot:
         if args.probe or args.diffuse:
             raise IblkitError("give either --shoot or --probe/--diffuse, not both", path="--shoot")
+        _args.check_shoot(args.shoot)
         res = recover_sun_from_shoot(args.shoot, **kw)
     else:
         if not args.probe or not args.diffuse:
