@@ -17,8 +17,8 @@ import warnings
 
 from iblkit.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, IblkitError
 
-#: Warnings caught while the current command runs (see :func:`report`).
-_caught: list = []
+#: The live list of warnings caught while the current command runs (see :func:`report`).
+_state: dict = {"caught": []}
 
 
 class UsageError(Exception):
@@ -63,7 +63,7 @@ def add_force_flag(p: argparse.ArgumentParser) -> None:
 def warning_texts() -> list[str]:
     """The warnings caught so far while this command runs, as text (in order, without repeats)."""
     out = []
-    for w in _caught:
+    for w in _state["caught"]:
         text = str(w.message)
         if text not in out:
             out.append(text)
@@ -119,7 +119,7 @@ def _print_warnings(command) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     as_json = "--json" in argv
-    _caught.clear()
+    _state["caught"] = []
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -139,12 +139,9 @@ def main(argv: list[str] | None = None) -> int:
         warnings.simplefilter("default")
         for cat in (DeprecationWarning, PendingDeprecationWarning, ResourceWarning, ImportWarning):
             warnings.simplefilter("ignore", cat)
-        _caught[:] = []
+        _state["caught"] = caught
         try:
-            try:
-                rc = int(args.func(args) or 0)
-            finally:
-                _caught.extend(caught)
+            rc = int(args.func(args) or 0)
         except IblkitError as e:
             return _fail(e, args.command, as_json)
         except MemoryError:
