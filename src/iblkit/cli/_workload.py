@@ -24,11 +24,12 @@ TIME_LIMIT_S = 3600.0
 MEMORY_SHARE = 0.75
 ANNOUNCE_S = 10.0
 
-#: Optimistic rates (per CPU core) the estimates divide by: path-traced samples per second
-#: (our integrator on Mitsuba's LLVM back end runs below this on every scene measured),
-#: resampled sub-samples per second (bilinear lookups in numpy), point-to-cluster queries per second.
-RENDER_SAMPLES_PER_S = 4.0e6
-RESAMPLE_SAMPLES_PER_S = 2.0e7
+#: Optimistic rates (per CPU core) the estimates divide by: path-traced samples per second (measured on a
+#: shared 2-core machine: 0.2 M/s per core for a 128² diffuse sphere under an environment, 256 spp), resampled
+#: sub-samples per second (measured: 0.15 M/s per core, lat-long 256×512 → cube 256), point-to-cluster
+#: queries per second. Each is several times what was measured, so an estimate is a lower bound.
+RENDER_SAMPLES_PER_S = 2.0e6
+RESAMPLE_SAMPLES_PER_S = 2.0e6
 KMEANS_QUERIES_PER_S = 2.0e7
 #: Bytes a render keeps per pixel (film, AOVs, the float32 result and its copies) and per sample in
 #: flight (Dr.Jit's wavefront state for one pass).
