@@ -137,7 +137,7 @@ for name, f in BAD_IMAGES.items():
                                 f"--out {{tmp}}/s", f)
     case(f"calibrate-mirror-{name}", f"calibrate mirror {{lib}}/{f} --direct 0,0,2,2 --reflected 4,4,2,2", f)
     case(f"calibrate-lens-{name}", f"calibrate lens {{lib}}/ll.exr {{lib}}/{f} --region 0,0,4,4", f)
-    case(f"render-envfile-{name}", f"render {{tmp}}/s.json --out {{tmp}}/o.exr", f,
+    case(f"render-envfile-{name}", "render {tmp}/s.json --out {tmp}/o.exr", f,
          setup={"s.json": "scene:environment.file=" + f})
 case("convert-nan", "convert {lib}/nan.exr {tmp}/o.exr --to cube", "nan.exr")
 case("convert-negative", "convert {lib}/neg.exr {tmp}/o.exr --to cube", "neg.exr")

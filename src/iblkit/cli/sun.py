@@ -71,9 +71,34 @@ def _solar(args):
     return {"time": args.time, "latitude": args.lat, "longitude": args.lon, "north_yaw_deg": args.north_yaw}
 
 
-def run(args) -> int:
+def _images(args):
+    """The probe and gray-sphere images (RGB, square) and their never-recorded masks (or None)."""
     import numpy as np
 
+    from iblkit.io import load_image, read_image
+    probe = load_image(args.probe).pixels
+    gray = load_image(args.diffuse).pixels
+    for arr, path in ((probe, args.probe), (gray, args.diffuse)):
+        if arr.ndim != 3 or arr.shape[2] < 3:
+            raise IblkitError(f"needs an RGB image, got {arr.shape[2] if arr.ndim == 3 else 1} channel(s)",
+                              path=path)
+        if arr.shape[0] != arr.shape[1]:
+            raise IblkitError(f"a sphere image must be square (the sphere's inscribed circle), "
+                              f"got {arr.shape[1]}×{arr.shape[0]}", path=path,
+                              hint="crop to the sphere's bounding square")
+    masks = []
+    for path, shape in ((args.probe_mask, probe.shape[:2]), (args.diffuse_mask, gray.shape[:2])):
+        if path is None:
+            masks.append(None)
+            continue
+        m = read_image(path, channels=None, normalize=True)
+        if m.shape[:2] != shape:
+            raise IblkitError(f"mask is {m.shape[1]}×{m.shape[0]}, its image {shape[1]}×{shape[0]}", path=path)
+        masks.append(np.any(m > 0.5, axis=-1))
+    return probe, gray, masks
+
+
+def run(args) -> int:
     from iblkit.sun import (calibrate_sun_inputs, recover_sun, recover_sun_from_shoot, rotation_matrix,
                             write_sun_outputs)
 
@@ -101,26 +126,7 @@ def run(args) -> int:
         if not args.reflectance:
             raise IblkitError("needs --reflectance R,G,B of the gray paint", path="--reflectance",
                               hint="measured against a reflectance standard, e.g. 0.32,0.333,0.346")
-        from iblkit.io import load_image, read_image
-        probe = load_image(args.probe).pixels
-        gray = load_image(args.diffuse).pixels
-        for arr, path in ((probe, args.probe), (gray, args.diffuse)):
-            if arr.ndim != 3 or arr.shape[2] < 3:
-                raise IblkitError(f"needs an RGB image, got {arr.shape[2] if arr.ndim == 3 else 1} channel(s)",
-                                  path=path)
-            if arr.shape[0] != arr.shape[1]:
-                raise IblkitError(f"a sphere image must be square (the sphere's inscribed circle), "
-                                  f"got {arr.shape[1]}×{arr.shape[0]}", path=path,
-                                  hint="crop to the sphere's bounding square")
-        masks = []
-        for path, shape in ((args.probe_mask, probe.shape[:2]), (args.diffuse_mask, gray.shape[:2])):
-            if path is None:
-                masks.append(None)
-                continue
-            m = read_image(path, channels=None, normalize=True)
-            if m.shape[:2] != shape:
-                raise IblkitError(f"mask is {m.shape[1]}×{m.shape[0]}, its image {shape[1]}×{shape[0]}", path=path)
-            masks.append(np.any(m > 0.5, axis=-1))
+        probe, gray, masks = _images(args)
         p, g = calibrate_sun_inputs(probe, gray, _rgb(args.mirror_reflectivity), _rgb(args.reflectance),
                                     _rgb(args.lens_ratio))
         res = recover_sun(p, masks[0], g, masks[1], **kw)
