@@ -27,7 +27,8 @@ ANNOUNCE_S = 10.0
 #: Optimistic rates (per CPU core) the estimates divide by: path-traced samples per second (measured on a
 #: shared 2-core machine: 0.2 M/s per core for a 128² diffuse sphere under an environment, 256 spp), resampled
 #: sub-samples per second (measured: 0.15 M/s per core, lat-long 256×512 → cube 256), point-to-cluster
-#: queries per second. Each is several times what was measured, so an estimate is a lower bound.
+#: queries per second (k-means of a 256×512 map into 8192 or 32768 lights: about 5 s, estimated 6 s and 9 s).
+#: The first two are several times what was measured, so those estimates are lower bounds.
 RENDER_SAMPLES_PER_S = 2.0e6
 RESAMPLE_SAMPLES_PER_S = 2.0e6
 KMEANS_QUERIES_PER_S = 2.0e7
@@ -144,5 +145,5 @@ def kmeans_workload(pixels: float, count: int, iterations: int = 30) -> Workload
     import math
     queries = pixels * iterations * max(1.0, math.log2(max(count, 2)))
     return Workload(what=f"k-means of {pixels / 1e6:.3g} Mpx into {count} lights",
-                    seconds=queries / KMEANS_QUERIES_PER_S + count * 2e-3,
+                    seconds=queries / KMEANS_QUERIES_PER_S + count * 1e-4,
                     bytes=pixels * 64 + count * 1e3, flag="--count")
