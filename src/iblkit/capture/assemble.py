@@ -134,6 +134,14 @@ def assemble_hdr(frames, times=None, *, response="auto", lam: float = 10.0, samp
     Returns an :class:`HDRResult` (radiance float32 (H, W, C), never-recorded mask).
     Raises :class:`IblkitError` naming the file for every bad input.
     """
+    for name, v, positive in (("gain", gain, True), ("read_noise", read_noise, False)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.number)) or not np.isfinite(v) or \
+                (v <= 0 if positive else v < 0):
+            raise IblkitError(f"{name} must be a finite number {'> 0' if positive else '≥ 0'}, got {v!r}")
+    for name, v in (("black", black), ("saturation", saturation)):
+        if v is not None and not np.all(np.isfinite(np.asarray(v, dtype=np.float64))) or \
+                (v is not None and np.any(np.asarray(v, dtype=np.float64) < 0)):
+            raise IblkitError(f"{name} must be finite code values ≥ 0, got {v!r}")
     if frames and isinstance(frames[0], FrameInfo):
         infos = list(frames)
         if len(infos) < 2:

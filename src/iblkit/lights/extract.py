@@ -119,6 +119,9 @@ def extract_lights(radiance, *, method: str = "median-cut", count: int | None = 
     ``regions_mapping`` and ``regions_shape`` (rows, columns) when that was not
     an iblkit lat-long (:class:`Probe` has both).
     """
+    for name, v, lo in (("min_pixels", min_pixels, 1), ("grow", grow, 0)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+            raise IblkitError(f"{name} must be an integer ≥ {lo}, got {v!r}")
     a = check_map(radiance)
     total = map_power(a)
     if not sources and regions is None:
