@@ -384,6 +384,11 @@ def solar_direction(time, latitude: float, longitude: float, north_yaw_deg: floa
     import pandas as pd
     import pvlib
 
+    from iblkit.errors import IblkitError
+    for name, v, lim in (("latitude", latitude, 90.0), ("longitude", longitude, 180.0),
+                         ("north_yaw_deg", north_yaw_deg, 360.0)):
+        if not isinstance(v, (int, float, np.number)) or not np.isfinite(v) or abs(v) > lim:
+            raise IblkitError(f"{name} must be a finite number of degrees in [−{lim:g}, {lim:g}], got {v!r}")
     ts = pd.Timestamp(time)
     tz_note = ""
     if ts.tzinfo is None:
