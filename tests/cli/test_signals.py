@@ -81,7 +81,7 @@ def test_a_signal_mid_run_leaves_all_files_or_none(inputs, tmp_path, sig, code):
     if p.returncode == 0:  # it finished before the signal arrived: then the whole set is there
         assert {"lights.json", "lights.rad", "labels.exr", "residual.exr"} <= set(names)
     else:
-        assert p.returncode == code and stderr.count("error:") == 1 and "interrupted" in stderr
+        assert p.returncode == code and stderr.count("error:") == 1 and "interrupted" in stderr, stderr
         assert names == [], names  # no folder, no temporary, no lights.rad without lights.json
 
 
@@ -93,7 +93,8 @@ def test_sigterm_during_the_work(inputs, tmp_path):
     stdout, stderr = p.communicate(timeout=TIME_LIMIT_S)
     assert "Traceback" not in stdout + stderr
     if p.returncode != 0:
-        assert p.returncode == 143 and list(tmp_path.iterdir()) == []
+        # 143: stopped and cleaned up; -15: the signal came while Python was still importing (nothing written)
+        assert p.returncode in (143, -signal.SIGTERM) and list(tmp_path.iterdir()) == [], stderr
 
 
 PERMISSION_CASES = {

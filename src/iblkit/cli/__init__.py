@@ -11,14 +11,17 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
+import signal
 import sys
 import warnings
 
 from iblkit.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, IblkitError
 
-#: The live list of warnings caught while the current command runs (see :func:`report`).
-_state: dict = {"caught": []}
+#: The live list of warnings caught while the current command runs (see :func:`report`); whether this is
+#: the ``iblkit`` program (:func:`entry`), which ends the process itself on a signal.
+_state: dict = {"caught": [], "program": False}
 
 
 class UsageError(Exception):
@@ -135,7 +138,16 @@ def main(argv: list[str] | None = None) -> int:
     from iblkit.io.atomic import Terminated, termination_as_interrupt
     progress.QUIET = bool(getattr(args, "quiet", False) or getattr(args, "json", False))
     as_json = bool(getattr(args, "json", False))
-    with warnings.catch_warnings(record=True) as caught, termination_as_interrupt():
+    def stop(signum):  # the program: report, then end at once (see termination_as_interrupt)
+        code = EXIT_INTERRUPTED if signum == signal.SIGINT else 128 + signum
+        _fail(IblkitError(f"interrupted ({signal.Signals(signum).name}); nothing was written", exit_code=code),
+              args.command, as_json)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+    on_signal = stop if _state["program"] else None
+    with warnings.catch_warnings(record=True) as caught, termination_as_interrupt(on_signal):
         warnings.simplefilter("default")
         for cat in (DeprecationWarning, PendingDeprecationWarning, ResourceWarning, ImportWarning):
             warnings.simplefilter("ignore", cat)
@@ -161,6 +173,16 @@ def main(argv: list[str] | None = None) -> int:
     return rc
 
 
+def entry() -> None:
+    """The ``iblkit`` program: :func:`main`, then exit with its status.
+
+    On SIGINT/SIGTERM/SIGHUP the program removes the outputs it has begun, reports, and ends at
+    once (exit 130 / 143 / 129) rather than unwinding: see :func:`iblkit.io.termination_as_interrupt`.
+    """
+    _state["program"] = True
+    sys.exit(main())
+
+
 def _commands(parser) -> set:
     for a in parser._actions:
         if isinstance(a, argparse._SubParsersAction):
@@ -169,4 +191,4 @@ def _commands(parser) -> set:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -1,5 +1,3 @@
-import sys
+from iblkit.cli import entry
 
-from iblkit.cli import main
-
-sys.exit(main())
+entry()

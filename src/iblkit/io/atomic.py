@@ -31,6 +31,8 @@ from pathlib import Path
 from iblkit.errors import IblkitError
 
 _CURRENT: contextvars.ContextVar["OutputSet | None"] = contextvars.ContextVar("iblkit_output_set", default=None)
+#: Sets being written in this process (what a signal handler must clean up).
+_ACTIVE: list = []
 
 
 def _os_error(e: OSError, path: Path, what: str) -> IblkitError:
@@ -90,9 +92,18 @@ class OutputSet:
         self.placed.append((target, backup))
 
     def commit(self) -> None:
-        for tmp, target in self.pending:
-            os.replace(tmp, target)
-        self.pending.clear()
+        # the renames go together: a signal arriving meanwhile is held until they are done
+        block = {signal.SIGINT, signal.SIGTERM} | ({signal.SIGHUP} if hasattr(signal, "SIGHUP") else set())
+        masked = threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask")
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, block) if masked else None
+        try:
+            for tmp, target in self.pending:
+                os.replace(tmp, target)
+            self.pending.clear()
+            self.temporaries.clear()
+        finally:
+            if masked:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
         for _, backup in self.placed:
             if backup is not None:
                 with contextlib.suppress(OSError):
@@ -134,6 +145,7 @@ def atomic_output_set(*, defer: bool = True):
         return
     s = OutputSet(defer=defer)
     token = _CURRENT.set(s)
+    _ACTIVE.append(s)
     try:
         yield s
         s.commit()
@@ -141,7 +153,14 @@ def atomic_output_set(*, defer: bool = True):
         s.rollback()
         raise
     finally:
+        _ACTIVE.remove(s)
         _CURRENT.reset(token)
+
+
+def rollback_all() -> None:
+    """Remove what every set being written has made so far (for a signal handler about to exit)."""
+    for s in reversed(list(_ACTIVE)):
+        s.rollback()
 
 
 def current_output_set() -> OutputSet | None:
@@ -174,10 +193,10 @@ def atomic_output(path: str | os.PathLike, *, suffix: str | None = None):
         fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix, dir=path.parent)
     except OSError as e:
         raise _os_error(e, path.parent, "write into the output folder") from None
+    if s is not None:
+        s.temporaries.append(Path(tmp))
     os.close(fd)
     tmp = Path(tmp)
-    if s is not None:
-        s.temporaries.append(tmp)
     # mkstemp makes the file private (0600); give the output the usual umask permissions
     umask = os.umask(0)
     os.umask(umask)
@@ -203,22 +222,32 @@ class Terminated(KeyboardInterrupt):
 
 
 @contextlib.contextmanager
-def termination_as_interrupt():
-    """Turn SIGTERM/SIGHUP into a :class:`Terminated` exception while the block runs.
+def termination_as_interrupt(on_signal=None):
+    """Handle SIGTERM/SIGHUP (and, with *on_signal*, SIGINT) while the block runs.
 
     Python's default for SIGTERM ends the process at once, skipping every
-    ``finally``: the temporaries of an output set would stay behind. As an
-    exception, the set's clean-up runs (SIGINT is a KeyboardInterrupt already).
+    ``finally``: the temporaries of an output set would stay behind. Without
+    *on_signal* the signal becomes a :class:`Terminated` exception, so the
+    set's clean-up runs as the exception unwinds (SIGINT is a KeyboardInterrupt
+    already): for code that calls iblkit in-process. With *on_signal* (the
+    ``iblkit`` program) the handler removes what the sets made so far and calls
+    ``on_signal(signum)``, which reports and ends the process: unwinding while
+    native worker threads (SciPy's, OpenImageIO's) still read the arrays being
+    freed can crash the interpreter.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def handler(signum, frame):
-        raise Terminated(signum)
+        if on_signal is None:
+            raise Terminated(signum)
+        rollback_all()
+        on_signal(signum)
 
+    sigs = [signal.SIGTERM, getattr(signal, "SIGHUP", None)] + ([signal.SIGINT] if on_signal else [])
     previous = {}
-    for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+    for sig in sigs:
         if sig is None:
             continue
         try:
