@@ -92,9 +92,12 @@ def test_sigterm_during_the_work(inputs, tmp_path):
     p.send_signal(signal.SIGTERM)
     stdout, stderr = p.communicate(timeout=TIME_LIMIT_S)
     assert "Traceback" not in stdout + stderr
-    if p.returncode != 0:
-        # 143: stopped and cleaned up; -15: the signal came while Python was still importing (nothing written)
-        assert p.returncode in (143, -signal.SIGTERM) and list(tmp_path.iterdir()) == [], stderr
+    names = sorted(f.name for f in tmp_path.rglob("*"))
+    complete = {"lights", "lights.json", "lights.rad", "lights_mitsuba.xml", "labels.exr", "labels_preview.png"}
+    # 143: stopped and cleaned up; 0: done before the signal; -15: the signal came while Python was importing
+    # (nothing written yet) or finishing (everything written)
+    assert p.returncode in (0, 143, -signal.SIGTERM), stderr
+    assert names == [] if p.returncode == 143 else names in ([], sorted(complete)), names
 
 
 PERMISSION_CASES = {

@@ -47,6 +47,27 @@ def _os_error(e: OSError, path: Path, what: str) -> IblkitError:
     return IblkitError(f"cannot {what}: {reason}", path=e.filename or path)
 
 
+#: Signal bookkeeping of :func:`signals_held` and :func:`termination_as_interrupt`.
+_held = {"depth": 0, "pending": None, "act": None}
+
+
+@contextlib.contextmanager
+def signals_held():
+    """Hold SIGINT/SIGTERM/SIGHUP until the block is done (a step that must not be cut in two).
+
+    A signal that arrives meanwhile is acted on when the block ends. (Masking the signal would not
+    do: the kernel hands it to any thread, and Python runs its handler in the main thread.)
+    """
+    _held["depth"] += 1
+    try:
+        yield
+    finally:
+        _held["depth"] -= 1
+        if _held["depth"] == 0 and _held["pending"] is not None and _held["act"] is not None:
+            signum, _held["pending"] = _held["pending"], None
+            _held["act"](signum)
+
+
 class OutputSet:
     """Files written together (see :func:`atomic_output_set`)."""
 
@@ -68,11 +89,12 @@ class OutputSet:
             if p.parent == p:
                 break
             p = p.parent
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise _os_error(e, folder, "create the output folder") from None
-        self.created_folders.extend(reversed(missing))
+        with signals_held():
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise _os_error(e, folder, "create the output folder") from None
+            self.created_folders.extend(reversed(missing))
 
     def place(self, tmp: Path, target: Path) -> None:
         if target in self.targets:
@@ -82,28 +104,22 @@ class OutputSet:
         if self.defer:
             self.pending.append((tmp, target))
             return
-        backup = None
-        if target.exists() and not target.is_dir():
-            fd, b = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".previous", dir=target.parent)
-            os.close(fd)
-            backup = Path(b)
-            os.replace(target, backup)
-        os.replace(tmp, target)
-        self.placed.append((target, backup))
+        with signals_held():  # the previous file moves aside and the new one in, as one step
+            backup = None
+            if target.exists() and not target.is_dir():
+                fd, b = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".previous", dir=target.parent)
+                os.close(fd)
+                backup = Path(b)
+                os.replace(target, backup)
+            os.replace(tmp, target)
+            self.placed.append((target, backup))
 
     def commit(self) -> None:
-        # the renames go together: a signal arriving meanwhile is held until they are done
-        block = {signal.SIGINT, signal.SIGTERM} | ({signal.SIGHUP} if hasattr(signal, "SIGHUP") else set())
-        masked = threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask")
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, block) if masked else None
-        try:
+        with signals_held():  # the renames go together
             for tmp, target in self.pending:
                 os.replace(tmp, target)
             self.pending.clear()
             self.temporaries.clear()
-        finally:
-            if masked:
-                signal.pthread_sigmask(signal.SIG_SETMASK, old)
         for _, backup in self.placed:
             if backup is not None:
                 with contextlib.suppress(OSError):
@@ -189,12 +205,13 @@ def atomic_output(path: str | os.PathLike, *, suffix: str | None = None):
     if path.is_dir():
         raise IblkitError("output is an existing folder, not a file name", path=path,
                           hint="give a file name (e.g. inside that folder)")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix, dir=path.parent)
-    except OSError as e:
-        raise _os_error(e, path.parent, "write into the output folder") from None
-    if s is not None:
-        s.temporaries.append(Path(tmp))
+    with signals_held():  # a temporary is made and registered for the clean-up in one step
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix, dir=path.parent)
+        except OSError as e:
+            raise _os_error(e, path.parent, "write into the output folder") from None
+        if s is not None:
+            s.temporaries.append(Path(tmp))
     os.close(fd)
     tmp = Path(tmp)
     # mkstemp makes the file private (0600); give the output the usual umask permissions
@@ -239,13 +256,21 @@ def termination_as_interrupt(on_signal=None):
         yield
         return
 
-    def handler(signum, frame):
+    def act(signum):
         if on_signal is None:
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
             raise Terminated(signum)
         rollback_all()
         on_signal(signum)
 
-    sigs = [signal.SIGTERM, getattr(signal, "SIGHUP", None)] + ([signal.SIGINT] if on_signal else [])
+    def handler(signum, frame):
+        if _held["depth"]:
+            _held["pending"] = signum
+            return
+        act(signum)
+
+    sigs = [signal.SIGTERM, getattr(signal, "SIGHUP", None), signal.SIGINT]
     previous = {}
     for sig in sigs:
         if sig is None:
@@ -254,8 +279,11 @@ def termination_as_interrupt(on_signal=None):
             previous[sig] = signal.signal(sig, handler)
         except (ValueError, OSError):
             pass
+    before = _held["act"]
+    _held["act"] = act
     try:
         yield
     finally:
+        _held["act"] = before
         for sig, old in previous.items():
             signal.signal(sig, old)
