@@ -269,7 +269,6 @@ RENDER_SCENES = {
     "no-camera": ("camera", ...), "sun-zero": ("sun", {"direction": [0, 0, 0], "diameter_deg": 0.53,
                                                         "radiance": [1, 1, 1]}),
 }
-LEAD = "render/schema.py (the lead's): scene-file validation"
 for name, (path, value) in RENDER_SCENES.items():
     case(f"render-scene-{name}", "render {tmp}/s.json --out {tmp}/o.exr", "s.json",
          setup={"s.json": ("scene", path, value)})
@@ -371,12 +370,7 @@ case("calibrate-write-folder", "calibrate reflectance {lib}/ll.exr --sample 0,0,
 
 # Known failures in modules this suite does not own, kept visible as strict xfails (they pass once fixed, and then
 # the marker must go).
-KNOWN = {
-    "render-scene-width-nan": LEAD + " (ValueError: cannot convert float NaN to integer)",
-    "composite-scene-ground-typo": "composite scene reader (composite/): the message names the key, not the file",
-    "composite-scene-max-depth-text": "composite scene reader (composite/): ValueError from int('abc')",
-    "composite-scene-composite-spp-text": "composite scene reader (composite/): ValueError from int('many')",
-}
+KNOWN: dict = {}
 
 
 # --------------------------------------------------------------------------- the runner
