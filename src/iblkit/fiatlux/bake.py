@@ -98,6 +98,7 @@ class ProbeView:
     seen: np.ndarray
     pixel: np.ndarray
     distance: np.ndarray
+    origin: np.ndarray | None = None
 
 
 def load_probe_image(p: dict) -> np.ndarray:
@@ -175,7 +176,7 @@ def project_probe(p: dict, image: np.ndarray, atlas: Atlas, scene) -> ProbeView:
         out[idx] = a
         return out
     return ProbeView(p["name"], full(np.where(seen[:, None], L, 0.0)), full(wgt), full(seen, False),
-                     full(np.stack([x, y], axis=1)), full(dist, np.inf))
+                     full(np.stack([x, y], axis=1)), full(dist, np.inf), full(S))
 
 
 def blend(views: list[ProbeView], method: str = "weighted", exclude: list | None = None):
@@ -235,8 +236,42 @@ class Bake:
     report: dict = field(default_factory=dict)
 
 
+def lights_scene(lights: list[dict]):
+    """A Mitsuba scene of the area lights (polygons and spheres of the scene schema), or None."""
+    from iblkit._mitsuba import mitsuba
+    mi = mitsuba()
+    d = {"type": "scene"}
+    for k, a in enumerate(lights):
+        if a["shape"] == "sphere":
+            d[f"l{k}"] = {"type": "sphere", "center": list(a["center"]), "radius": float(a["radius"])}
+        elif a["shape"] == "polygon":
+            P = np.asarray(a["polygon"], np.float64)
+            F = np.array([[0, i, i + 1] for i in range(1, len(P) - 1)], np.uint32)
+            m = mi.Mesh(f"l{k}", len(P), len(F))
+            par = mi.traverse(m)
+            par["vertex_positions"] = mi.Float(P.astype(np.float32).ravel())
+            par["faces"] = mi.UInt32(F.ravel())
+            par.update()
+            d[f"l{k}"] = m
+    return mi.load_dict(d) if len(d) > 1 else None
+
+
+def blocked_by_lights(scene, view: ProbeView, centres: np.ndarray) -> np.ndarray:
+    """(C,) the probe's view of a texel centre passes through one of the lights in *scene* (a source it saw)."""
+    from iblkit.fiatlux.raycast import intersect
+    out = np.zeros(len(view.seen), bool)
+    idx = np.flatnonzero(view.seen)
+    if len(idx):
+        S = view.origin[idx]
+        v = centres[idx] - S
+        dist = np.sqrt(np.einsum("ij,ij->i", v, v))
+        t, _, _, _ = intersect(scene, S, v / dist[:, None])
+        out[idx] = t < dist
+    return out
+
+
 def bake_probes(env: dict, proxy: Proxy, *, texel_size: float = TEXEL_SIZE_M, source_masks=None,
-                images=None, source=None) -> Bake:
+                exclude_lights=None, images=None, source=None) -> Bake:
     """Bake the validated probes environment *env* onto *proxy* (see the module docstring).
 
     source_masks : optional list (one per probe) of (H, W) bool pixel masks of concentrated sources;
@@ -253,7 +288,12 @@ def bake_probes(env: dict, proxy: Proxy, *, texel_size: float = TEXEL_SIZE_M, so
     L, seen = blend(views, env.get("blend", "weighted"))
     radiance = fill_unseen(atlas, L, seen)
     lighting = radiance
-    if source_masks is not None:
+    lscene = lights_scene(exclude_lights) if exclude_lights else None
+    if lscene is not None:
+        excl = [blocked_by_lights(lscene, v, atlas.centre) for v in views]
+        Ll, seen_l = blend(views, env.get("blend", "weighted"), excl)
+        lighting = fill_unseen(atlas, Ll, seen_l)
+    elif source_masks is not None:
         excl = []
         for v, m in zip(views, source_masks):
             if m is None:

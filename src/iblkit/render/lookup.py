@@ -37,7 +37,7 @@ import numpy as np
 from iblkit.errors import IblkitError
 
 #: environment kind → "module:function" building its lookups (see module docstring)
-ENVIRONMENT_KINDS: dict[str, str] = {}
+ENVIRONMENT_KINDS: dict[str, str] = {"probes": "iblkit.fiatlux.lookup:probes_environment"}
 
 
 def register_environment_kind(kind: str, factory: str) -> None:

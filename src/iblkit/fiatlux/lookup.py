@@ -1,0 +1,132 @@
+"""The proxy lookup: a ray leaving the local scene takes the baked radiance of the proxy point it hits.
+
+Implements :class:`iblkit.render.lookup.LightLookup` for the ``probes``
+environment kind (registered in :data:`iblkit.render.lookup.ENVIRONMENT_KINDS`).
+
+* ``eval(p, d)``: intersect ``p + t d`` with the proxy (its own small Mitsuba
+  scene, so it never occludes the local scene), find the atlas cell from the
+  hit's barycentrics and gather its radiance — the full bake for camera rays,
+  the bake without the concentrated sources for all others (the sources are
+  ``illum`` area lights, chapter §6.2.3).
+* ``sample(p, u1, u2)``: pick a cell ∝ its power (luminance × area) from a
+  discrete distribution, a uniform point x in it, d = (x − p)/|x − p|; the
+  solid-angle density is pmf / A_cell · |x − p|² / |cos θ_x| (Pharr et al.,
+  PBRT 3rd ed. §14.2). A sample whose point is hidden by another part of the
+  proxy (a non-convex room) or seen from behind gets density 0, so the
+  estimator stays unbiased for any closed proxy.
+* ``pdf(p, d)``: the same density for the cell the ray hits.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from iblkit.fiatlux.bake import Bake
+from iblkit.fiatlux.proxy import Proxy
+from iblkit.render.lookup import LightLookup, luminance
+
+
+class ProxyLookup(LightLookup):
+    """Baked probes on a proxy mesh, looked up and importance-sampled inside the render kernel."""
+
+    def __init__(self, proxy: Proxy, bake: Bake, strength: float = 1.0):
+        from iblkit._mitsuba import mitsuba
+        from iblkit.fiatlux.raycast import proxy_scene
+        import drjit as dr
+        mi = self.mi = mitsuba()
+        self.dr = dr
+        self.scene = proxy_scene(proxy)
+        A = bake.atlas
+        s = float(strength)
+        self.res = mi.UInt32(A.res.astype(np.uint32))
+        self.offset = mi.UInt32(A.offset.astype(np.uint32))
+        C = proxy.corners
+        self.p0 = mi.Point3f(*(C[:, 0, k].astype(np.float32) for k in range(3)))
+        self.e1 = mi.Vector3f(*((C[:, 1, k] - C[:, 0, k]).astype(np.float32) for k in range(3)))
+        self.e2 = mi.Vector3f(*((C[:, 2, k] - C[:, 0, k]).astype(np.float32) for k in range(3)))
+        N = proxy.normals
+        self.n = mi.Vector3f(*(N[:, k].astype(np.float32) for k in range(3)))
+        self.cam = mi.Float(np.ascontiguousarray(bake.radiance * s, np.float32).ravel())
+        self.light = mi.Float(np.ascontiguousarray(bake.lighting * s, np.float32).ravel())
+        Y = np.maximum(bake.lighting @ np.array([0.2126, 0.7152, 0.0722]), 0.0) * s
+        w = np.where(A.valid, Y * A.area, 0.0)
+        if w.sum() <= 0:
+            w = A.area.copy()
+        pmf = w / w.sum()
+        self.dist = mi.DiscreteDistribution(mi.Float(pmf.astype(np.float32)))
+        # density per unit area of each cell (0 for unused cells)
+        self.pdf_area = mi.Float(np.where(A.area > 0, pmf / np.maximum(A.area, 1e-30), 0.0).astype(np.float32))
+        self.tri = mi.UInt32(A.triangle.astype(np.uint32))
+        self.half = mi.Bool(A.half)
+        self.select_weight = float(luminance((bake.lighting * A.area[:, None]).sum(0) * s))
+
+    # -- helpers (Dr.Jit) ------------------------------------------------------------------------
+    def _hit(self, p, d, active):
+        mi, dr = self.mi, self.dr
+        pi = self.scene.ray_intersect_preliminary(mi.Ray3f(p, d), coherent=False, active=active)
+        ok = active & pi.is_valid()
+        prim = dr.select(ok, pi.prim_index, 0)
+        n = mi.Float(dr.gather(mi.UInt32, self.res, prim, ok))
+        i = dr.clip(dr.floor(pi.prim_uv.x * n), 0.0, n - 1.0)
+        j = dr.clip(dr.floor(pi.prim_uv.y * n), 0.0, n - 1.0)
+        j = dr.minimum(j, n - 1.0 - i)
+        cell = dr.gather(mi.UInt32, self.offset, prim, ok) + mi.UInt32(i * n + j)
+        return ok, pi.t, prim, cell
+
+    def _rgb(self, tex, cell, ok):
+        mi, dr = self.mi, self.dr
+        return mi.Spectrum(dr.gather(mi.Float, tex, cell * 3, ok), dr.gather(mi.Float, tex, cell * 3 + 1, ok),
+                           dr.gather(mi.Float, tex, cell * 3 + 2, ok))
+
+    def _density(self, d, t, prim, cell, ok):
+        mi, dr = self.mi, self.dr
+        nrm = dr.gather(mi.Vector3f, self.n, prim, ok)
+        cos = -dr.dot(nrm, d)                       # proxy normals face in, toward p
+        pa = dr.gather(mi.Float, self.pdf_area, cell, ok)
+        return dr.select(ok & (cos > 1e-6), pa * t * t / dr.maximum(cos, 1e-6), 0.0)
+
+    # -- the interface ---------------------------------------------------------------------------
+    def eval(self, p, d, camera_ray, active):
+        dr = self.dr
+        ok, _, _, cell = self._hit(p, d, active)
+        return dr.select(camera_ray, self._rgb(self.cam, cell, ok), self._rgb(self.light, cell, ok))
+
+    def pdf(self, p, d, active):
+        ok, t, prim, cell = self._hit(p, d, active)
+        return self._density(d, t, prim, cell, ok)
+
+    def sample(self, p, u1, u2, active):
+        mi, dr = self.mi, self.dr
+        cell = self.dist.sample(u1, active)
+        tri = dr.gather(mi.UInt32, self.tri, cell, active)
+        n = dr.maximum(dr.gather(mi.UInt32, self.res, tri, active), 1)   # inactive lanes gather 0
+        local = cell - dr.gather(mi.UInt32, self.offset, tri, active)
+        i = mi.Float(local // n)
+        j = mi.Float(local % n)
+        half = dr.gather(mi.Bool, self.half, cell, active)
+        fold = half & (u2.x + u2.y > 1.0)           # the lower half of a cell cut by the hypotenuse
+        a = dr.select(fold, 1.0 - u2.x, u2.x)
+        b = dr.select(fold, 1.0 - u2.y, u2.y)
+        nf = mi.Float(n)
+        b1, b2 = (i + a) / nf, (j + b) / nf
+        x = dr.gather(mi.Point3f, self.p0, tri, active) + dr.gather(mi.Vector3f, self.e1, tri, active) * b1 \
+            + dr.gather(mi.Vector3f, self.e2, tri, active) * b2
+        v = x - p
+        dist = dr.norm(v)
+        d = v / dr.maximum(dist, 1e-9)
+        ok, t, prim, hit_cell = self._hit(p, d, active)
+        # the ray must reach the sampled point (not another part of the proxy first)
+        ok &= t >= dist * (1.0 - 1e-4) - 1e-4
+        return d, self._density(d, t, prim, hit_cell, ok)
+
+
+def probes_environment(env: dict, spec: dict) -> list:
+    """Factory of the ``probes`` environment kind: bake the probes onto the proxy, one lookup.
+
+    The scene's ``illum`` area lights (the extracted sources) are left out of the lighting bake:
+    each probe's view of a texel is dropped where such a light stands between the probe and it.
+    """
+    from iblkit.fiatlux.bake import bake_probes
+    from iblkit.fiatlux.proxy import read_proxy
+    proxy = read_proxy(env["proxy"])
+    bake = bake_probes(env, proxy, exclude_lights=[a for a in spec.get("area_lights", []) if a.get("illum")])
+    return [ProxyLookup(proxy, bake, env.get("strength", 1.0))]
