@@ -1,0 +1,141 @@
+"""Sources of several probes → matched, placed area lights, and the power balance (chapter §6.2.3).
+
+See :mod:`iblkit.fiatlux.sources` for how a region becomes rays and a power.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from iblkit.errors import IblkitError
+from iblkit.fiatlux.sources import (FRONT_OFFSET_M, SourceRegion, polygon_solid_angle, region_from_mask,
+                                    sphere_solid_angle, threshold_labels, triangulate)
+
+#: two centroid rays are one source if they pass within this (metres) + 3 % of the distance
+MATCH_TOLERANCE_M = 0.10
+#: a triangulated source this close to the proxy (metres; or 3 × its ray gap) lies on the proxy
+ON_PROXY_M = 0.05
+
+
+def probe_regions(probes, images, regions=None, **threshold) -> list[list[SourceRegion]]:
+    """Regions per probe: from ``regions`` (list of (probe index, polygon (K, 2))) or thresholds."""
+    from iblkit.lights.sources import polygon_regions
+    out = [[] for _ in probes]
+    if regions is not None:
+        for k, (pi, poly, name) in enumerate(regions):
+            if not 0 <= pi < len(probes):
+                raise IblkitError(f"region {k}: probe {pi} does not exist (the scene has {len(probes)} probes)",
+                                  path=name)
+            lab = polygon_regions(images[pi].shape[:2], [poly], name=f"{name} (region {k}, probe {pi})")
+            out[pi].append(region_from_mask(probes[pi], pi, images[pi], lab > 0, outline=np.asarray(poly)))
+        return out
+    for pi, (p, im) in enumerate(zip(probes, images)):
+        lab = threshold_labels(im, p, **threshold)
+        out[pi] += [region_from_mask(p, pi, im, lab == j) for j in range(1, int(lab.max()) + 1)]
+    return out
+
+
+def match_sources(per_probe: list[list[SourceRegion]], probes) -> list[list[SourceRegion]]:
+    """Group regions of different probes that are one source (greedy by the gap of their rays)."""
+    flat = [r for rs in per_probe for r in rs]
+    cand = []
+    for a in range(len(flat)):
+        for b in range(a + 1, len(flat)):
+            ra, rb = flat[a], flat[b]
+            if ra.probe == rb.probe:
+                continue
+            x, gap = triangulate([ra.origin, rb.origin], [ra.direction, rb.direction])
+            ta, tb = (x - ra.origin) @ ra.direction, (x - rb.origin) @ rb.direction
+            if ta <= 0 or tb <= 0:
+                continue
+            if gap < MATCH_TOLERANCE_M + 0.03 * 0.5 * (ta + tb):
+                cand.append((gap, a, b))
+    group = {i: {i} for i in range(len(flat))}
+    for _, a, b in sorted(cand):
+        ga, gb = group[a], group[b]
+        if ga is gb or ({flat[i].probe for i in ga} & {flat[i].probe for i in gb}):
+            continue
+        ga |= gb
+        for i in gb:
+            group[i] = ga
+    seen, out = set(), []
+    for i in range(len(flat)):
+        g = group[i]
+        if id(g) in seen:
+            continue
+        seen.add(id(g))
+        out.append([flat[j] for j in sorted(g)])
+    return out
+
+
+def _on_proxy(scene, origins, dirs):
+    from iblkit.fiatlux.raycast import intersect
+    t, tri, _, _ = intersect(scene, origins, dirs)
+    return t, tri
+
+
+def source_lights(env: dict, per_probe, proxy=None, *, illum: bool = True):
+    """The area lights of the matched sources and a report (triangulation gaps, power balance).
+
+    Returns (lights, report): lights are scene-schema area lights (``shape`` ``polygon`` or
+    ``sphere``, world frame) with ``power_balance`` per probe.
+    """
+    probes = env["probes"]
+    scene = None
+    if proxy is not None:
+        from iblkit.fiatlux.raycast import proxy_scene
+        scene = proxy_scene(proxy)
+    lights, report = [], []
+    for si, grp in enumerate(match_sources(per_probe, probes)):
+        P = np.array([r.power for r in grp])
+        centres = [np.asarray(probes[r.probe]["position"], float) for r in grp]
+        entry = {"name": f"source_{si}", "probes": [probes[r.probe]["name"] for r in grp]}
+        X = gap = None
+        if len(grp) >= 2:
+            X, gap = triangulate([r.origin for r in grp], [r.direction for r in grp])
+            entry.update(triangulated=X.tolist(), ray_gap_m=gap)
+        shape = "sphere"
+        if scene is not None:
+            t, tri = _on_proxy(scene, np.array([r.origin for r in grp]), np.array([r.direction for r in grp]))
+            if (tri < 0).any():
+                raise IblkitError(f"a ray toward {entry['name']} leaves the proxy", path=env.get("proxy"),
+                                  hint="the proxy must enclose the probes and the room's sources")
+            hits = np.array([r.origin for r in grp]) + t[:, None] * np.array([r.direction for r in grp])
+            # on the proxy: the probes' projections land together (within a quarter of the source's
+            # extent, d·√Ω: centroids of an obliquely seen window differ a little) or the
+            # triangulated point lies on the proxy
+            extent = float(np.mean(t * np.sqrt([r.solid_angle for r in grp])))
+            spread = max(np.linalg.norm(hits[:, None] - hits[None], axis=2).max(), 0.0)
+            if X is None or spread < max(ON_PROXY_M, 0.25 * extent) or \
+                    np.linalg.norm(hits - X, axis=1).min() < max(ON_PROXY_M, 3 * gap):
+                shape = "polygon"
+            entry["projection_spread_m"] = float(spread)
+        elif X is None:
+            continue                    # one probe, no proxy: no position to give it
+        if shape == "polygon":
+            best = max(grp, key=lambda r: r.solid_angle)      # the probe that sees it largest
+            t, tri = _on_proxy(scene, best.outline_origins, best.outline_dirs)
+            ok = tri >= 0
+            V = best.outline_origins[ok] + t[ok, None] * best.outline_dirs[ok]
+            V += proxy.normals[tri[ok]] * FRONT_OFFSET_M
+            if len(V) < 3:
+                continue
+            om = np.array([polygon_solid_angle(V, c) for c in centres])
+            light = {"name": entry["name"], "shape": "polygon", "polygon": V.tolist()}
+        else:
+            d = np.array([np.linalg.norm(X - c) for c in centres])
+            sa = np.array([r.solid_angle for r in grp])
+            alpha = np.arccos(np.clip(1 - sa / (2 * np.pi), -1, 1))
+            radius = float(np.mean(d * np.sin(alpha)))
+            om = np.array([sphere_solid_angle(X, radius, c) for c in centres])
+            light = {"name": entry["name"], "shape": "sphere", "center": X.tolist(), "radius": radius}
+        L = P.sum(0) / om.sum()
+        light.update(radiance=L.tolist(), illum=illum, transform=None)
+        bal = [{"probe": probes[r.probe]["name"], "recorded_power": P[k].tolist(),
+                "light_power": (L * om[k]).tolist(),
+                "relative_error": float(np.abs(L * om[k] - P[k]).max() / max(P[k].max(), 1e-30))}
+               for k, r in enumerate(grp)]
+        light["power_balance"] = bal
+        entry.update(shape=shape, power_balance=bal)
+        lights.append(light)
+        report.append(entry)
+    return lights, report
