@@ -27,7 +27,12 @@ def register(subparsers) -> None:
                     "lights with a residual map (Fiat Lux, §6.2.3). Writes lights.json, lights.rad (RADIANCE), "
                     "lights_mitsuba.xml, labels.exr, labels_preview.png and residual.exr (with sources).",
         epilog="example: iblkit lights grace_latlong.exr --out grace_lights --method median-cut --count 64")
-    p.add_argument("probe", help="the light probe (lat-long, mirror ball, cube …; see --format)")
+    p.add_argument("probe", nargs="?", help="the light probe (lat-long, mirror ball, cube …; see --format); "
+                                           "omitted with --scene")
+    p.add_argument("--scene", default=None,
+                   help="with --sources or --regions: take the scene's probes with positions and its proxy, "
+                        "write positional area lights (lights.json version 2; regions as {\"probe\": K, "
+                        "\"polygon\": …})")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--method", choices=("median-cut", "variance", "kmeans"), default="median-cut",
                    help="how to cluster the map into lights (default: median-cut)")
@@ -57,6 +62,11 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from iblkit.lights import export_lights, extract_lights, load_latlong
+
+    if getattr(args, "scene", None) is not None:
+        return _run_scene(args)
+    if args.probe is None:
+        raise IblkitError("give a probe image (or --scene scene.json with --sources/--regions)", path="lights")
 
     if args.threshold is not None and not args.sources:
         raise IblkitError("--threshold only applies with --sources (not with --regions, whose outlines are the sources)",
@@ -88,4 +98,28 @@ def run(args) -> int:
             + (f", {n_area} area lights" if n_area else "") + f") → {files['json']}; "
             f"power matches the map to {ex.power_error:.1e}")
     report(args, summary, line)
+    return 0
+
+
+def _run_scene(args) -> int:
+    """``--sources --scene``: positional lights from the scene's probes and proxy (chapter §6.2.3)."""
+    from iblkit.fiatlux.extract import write_scene_sources
+    if args.probe is not None:
+        raise IblkitError("--scene takes the probes from the scene: give no probe image", path=args.probe)
+    if not (args.sources or args.regions):
+        raise IblkitError("--scene needs --sources (detect) or --regions REGIONS_JSON (outlines)", path="--scene")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise IblkitError("output exists and is not a folder", path=out)
+    kw = {}
+    if args.threshold is not None:
+        if args.threshold[0] != "relative":
+            raise IblkitError("with --scene give the threshold as a multiple of each probe's mean, like '4x'",
+                              path="--threshold")
+        kw["relative"] = args.threshold[1]
+    res = write_scene_sources(args.scene, out, regions=None, min_pixels=max(args.min_pixels, 3), **kw) \
+        if args.regions is None else write_scene_sources(args.scene, out, regions=args.regions)
+    line = (f"{res['lights']} positional lights → {res['files']['json']}; power balance within "
+            f"{100 * res['max_power_balance_error']:.2f} % (report: {res['files']['report']})")
+    report(args, res, line)
     return 0

@@ -18,6 +18,18 @@ lights.json (``"format": "iblkit-lights/1"``)::
 * residual_map: the environment still to be rendered with the lights (the map
   with the source regions filled), relative to the folder of lights.json, or
   null when the lights stand for the whole map.
+
+lights.json version 2 (``"format": "iblkit-lights/2"``, ``"frame": "world"``)
+adds lights with a position (chapter §6.2.3, written by ``iblkit lights
+--sources --scene``)::
+
+    {"type": "area", "vertices": [[x, y, z], …], "radiance": [r, g, b], "illum": true, "name": …}
+    {"type": "sphere", "center": [x, y, z], "radius": r, "radiance": [r, g, b], "illum": true}
+
+world-frame metres, radiance in the probes' units; ``illum`` (default true
+for these) lights the scene but is invisible to camera rays. Optional
+``power_balance`` (per probe: recorded vs light power) is kept for reference.
+A version 2 file may also hold ``disk`` lights (as version 1).
 """
 from __future__ import annotations
 
@@ -30,6 +42,7 @@ from iblkit.errors import IblkitError
 from iblkit.lights._common import Lights
 
 FORMAT = "iblkit-lights/1"
+FORMAT_2 = "iblkit-lights/2"
 
 
 def cone_angle_degrees(solid_angle) -> np.ndarray:
@@ -67,14 +80,58 @@ def write_lights_json(path, lights: Lights, *, source_image=None, residual_map=N
 
 LIGHTS_KEYS = {"format", "lights", "residual_map", "convention", "method", "source_image", "frame"}
 LIGHT_KEYS = {"type", "direction", "solid_angle", "radiance", "irradiance", "illum", "name", "label", "pixels"}
+AREA_LIGHT_KEYS = {"type", "vertices", "center", "radius", "radiance", "illum", "name", "power_balance"}
+
+
+def write_positional_lights_json(path, lights: list[dict], **extra) -> Path:
+    """Write lights.json version 2 (see the module docstring) from scene-schema area lights
+    (``shape`` ``polygon`` with ``polygon``, or ``sphere`` with ``center``/``radius``)."""
+    from iblkit.io import write_json
+    items = []
+    for a in lights:
+        it = {"type": "area" if a["shape"] == "polygon" else "sphere", "name": a.get("name")}
+        if a["shape"] == "polygon":
+            it["vertices"] = [[float(x) for x in v] for v in a["polygon"]]
+        else:
+            it["center"], it["radius"] = [float(x) for x in a["center"]], float(a["radius"])
+        it["radiance"] = [float(x) for x in a["radiance"]]
+        it["illum"] = bool(a.get("illum", True))
+        if "power_balance" in a:
+            it["power_balance"] = a["power_balance"]
+        items.append(it)
+    return write_json(path, {"format": FORMAT_2, "frame": "world", "lights": items, "residual_map": None, **extra},
+                      indent=1)
+
+
+def _area_light(L, w, path) -> dict:
+    """One version-2 positional light → a scene-schema area light (polygon or sphere)."""
+    from iblkit.validate import boolean, check_keys, err, num, vec
+    check_keys(L, AREA_LIGHT_KEYS, w, path)
+    out = {"name": str(L.get("name") or w.replace("[", "_").rstrip("]")),
+           "radiance": vec(L.get("radiance"), 3, f"{w}.radiance", path, positive=True) if "radiance" in L else None,
+           "illum": boolean(L.get("illum", True), f"{w}.illum", path), "transform": None}
+    if out["radiance"] is None:
+        raise err("missing", f"{w}.radiance", path)
+    if L["type"] == "area":
+        P = np.asarray(L.get("vertices", []), dtype=np.float64)
+        if P.ndim != 2 or P.shape[1:] != (3,) or len(P) < 3 or not np.isfinite(P).all():
+            raise err("must be a list of ≥ 3 finite [x, y, z] points (world frame, metres)", f"{w}.vertices", path)
+        out.update(shape="polygon", polygon=P.tolist())
+    else:
+        if "center" not in L:
+            raise err("missing", f"{w}.center", path)
+        out.update(shape="sphere", center=vec(L["center"], 3, f"{w}.center", path),
+                   radius=num(L.get("radius"), f"{w}.radius", path, lo=0, lo_open=True))
+    return out
 
 
 def read_lights_json(path) -> dict:
     """The one reader of a lights.json (a path, or the document as a dict for the API).
 
-    Checks every key strictly and returns the document with numpy arrays under
+    Checks every key strictly (version 1 or 2) and returns the document with numpy arrays under
     ``"arrays"`` (directions (N, 3) unit, solid_angles (N,) sr, radiance (N, 3),
-    irradiance (N, 3) = radiance · Ω, illum (N,)), ``residual_map`` resolved
+    irradiance (N, 3) = radiance · Ω, illum (N,)) for the disk lights, ``area_lights`` (version 2's
+    positional lights as scene-schema area lights: ``shape`` polygon or sphere), ``residual_map`` resolved
     against the file's folder and ``frame`` (``"probe"`` unless the file says
     ``"world"``: extracted lights are directions of the probe they came from).
     """
@@ -85,17 +142,23 @@ def read_lights_json(path) -> dict:
     else:
         path = Path(path)
         doc, base = read_json(path, "lights file"), path.parent
-    if not isinstance(doc, dict) or doc.get("format", FORMAT) != FORMAT:
-        raise IblkitError(f'not an iblkit lights file (expected "format": "{FORMAT}")', path=path)
+    if not isinstance(doc, dict) or doc.get("format", FORMAT) not in (FORMAT, FORMAT_2):
+        raise IblkitError(f'not an iblkit lights file (expected "format": "{FORMAT}" or "{FORMAT_2}")', path=path)
+    v2 = doc.get("format") == FORMAT_2
     check_keys(doc, LIGHTS_KEYS, "", path)
     ls = doc.get("lights", [])
     if not isinstance(ls, list):
         raise err("must be a list of lights", "lights", path)
-    dirs, omegas, rads, illum = [], [], [], []
+    dirs, omegas, rads, illum, areas = [], [], [], [], []
     for i, L in enumerate(ls):
         w = f"lights[{i}]"
+        if not isinstance(L, dict):
+            raise err("must be a table", w, path)
+        kind = choice(L.get("type", "disk"), ("disk", "area", "sphere") if v2 else ("disk",), f"{w}.type", path)
+        if kind != "disk":
+            areas.append(_area_light(L, w, path))
+            continue
         check_keys(L, LIGHT_KEYS, w, path)
-        choice(L.get("type", "disk"), ("disk",), f"{w}.type", path)
         if "solid_angle" not in L:
             raise err("missing (sr of the light's region)", f"{w}.solid_angle", path)
         # a region may be larger than a hemisphere (one light for a whole map: 4π); a cone of
@@ -118,7 +181,10 @@ def read_lights_json(path) -> dict:
     doc = dict(doc)
     doc["arrays"] = {"directions": np.array(dirs, dtype=np.float64).reshape(-1, 3), "solid_angles": om,
                      "radiance": rad, "irradiance": rad * om[:, None], "illum": np.array(illum, dtype=bool)}
+    doc["area_lights"] = areas
     doc["frame"] = choice(doc.get("frame", "probe"), ("probe", "world"), "frame", path)
+    if areas and doc["frame"] != "world":
+        raise err('lights with a position are in the world frame: the file must say "frame": "world"', "frame", path)
     if doc.get("residual_map"):
         rm = Path(doc["residual_map"])
         doc["residual_map"] = str((base / rm).resolve() if base is not None and not rm.is_absolute() else rm)

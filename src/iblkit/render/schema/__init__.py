@@ -63,9 +63,9 @@ def validate_scene(raw: dict, base: Path | None = None, src=None) -> dict:
     version = scene_version(raw, src)
     out = {"version": version, "composite": composite_keys(raw, base, src)}
     out["camera"] = _scene_camera(raw, out["composite"], src)
-    _light(raw, out, base, src)
     out["area_lights"] = [area_light(a, base, src, f"area_lights[{i}]", version)
                           for i, a in enumerate(_list(raw, "area_lights", src))]
+    _light(raw, out, base, src)
     out["objects"] = [scene_object(o, base, src, f"objects[{i}]", version)
                       for i, o in enumerate(_list(raw, "objects", src))]
     if raw.get("ground_plane") is not None:
@@ -108,7 +108,7 @@ def _light(raw, out, base, src) -> None:
     out["suns"] = [] if raw.get("sun") is None else suns(raw["sun"], base, src,
                                                         default_frame="probe" if legacy_composite else "world")
     if raw.get("lights") is not None:
-        extra, lights_env = lights_file(raw["lights"], base, src)
+        extra, lights_env = lights_file(raw["lights"], base, src, out["area_lights"])
         out["suns"] += extra
         if lights_env is not None:
             if out["environment"] is not None:

@@ -190,12 +190,17 @@ def suns(value, base, src, *, default_frame: str = "world") -> list[dict]:
     return out
 
 
-def lights_file(spec, base, src):
-    """A lights.json of the light-extraction stage: its disks → suns, its residual_map → the environment."""
+def lights_file(spec, base, src, area_lights: list | None = None):
+    """A lights.json of the light-extraction stage: its disks → suns, its residual_map → the environment,
+    its positional lights (version 2) → appended to *area_lights*."""
     from iblkit.lights import read_lights_json
     p = src if isinstance(spec, dict) else resolve(spec, base, "lights", src, what="lights file")
     doc = read_lights_json(spec if isinstance(spec, dict) else p)
     A = doc["arrays"]
+    if area_lights is not None:
+        area_lights += doc.get("area_lights", [])
+    elif doc.get("area_lights"):
+        raise _err("this lights file has lights with a position; read it as a scene's 'lights'", "lights", p)
     out = [{"direction": A["directions"][i].tolist(), "one_minus_cos": float(A["solid_angles"][i]) / (2 * math.pi),
             "radiance": A["radiance"][i].tolist(), "illum": bool(A["illum"][i]), "frame": doc["frame"]}
            for i in range(len(A["solid_angles"]))]

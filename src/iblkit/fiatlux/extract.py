@@ -1,0 +1,80 @@
+"""``iblkit lights --sources --scene scene.json``: a scene's probes → positional area lights (lights.json v2).
+
+Writes, into the output folder, ``lights.json`` (version 2: world-frame area
+and sphere lights, ``illum``) and ``sources.json`` (the report: per source its
+probes, triangulated point and ray gap, shape, and the power balance per
+probe; per probe its regions). Everything is computed before anything is
+written, so bad input leaves no output.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from iblkit.errors import IblkitError
+
+
+def read_probe_regions(path, n_probes: int) -> list:
+    """``{"regions": [{"probe": K, "polygon": [[x, y], …]}, …]}`` → [(K, polygon (M, 2), path)]."""
+    from iblkit.io import read_json
+    doc = read_json(path, "regions file")
+    regs = doc.get("regions") if isinstance(doc, dict) else None
+    if not isinstance(regs, list) or not regs:
+        raise IblkitError('expected a non-empty list under "regions"', path=path,
+                          hint='{"regions": [{"probe": 0, "polygon": [[x, y], …]}, …]} in probe pixels')
+    out = []
+    for k, r in enumerate(regs):
+        if not isinstance(r, dict) or "polygon" not in r or "probe" not in r:
+            raise IblkitError(f'region {k} needs "probe" (an index into the scene\'s probes) and "polygon"',
+                              path=path)
+        pk = r["probe"]
+        if isinstance(pk, bool) or not isinstance(pk, int) or not 0 <= pk < n_probes:
+            raise IblkitError(f"region {k}: probe {pk!r} is not one of the scene's {n_probes} probes (0 … "
+                              f"{n_probes - 1})", path=path)
+        try:
+            poly = np.asarray(r["polygon"], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise IblkitError(f"region {k}: polygon must be a list of [x, y] numbers", path=path) from None
+        out.append((pk, poly, str(path)))
+    return out
+
+
+def scene_sources(scene_path, *, regions=None, illum: bool = True, **threshold):
+    """Compute the positional lights of a scene's probes → (lights, report); writes nothing."""
+    from iblkit.fiatlux.arealights import probe_regions, source_lights
+    from iblkit.fiatlux.bake import load_probe_image
+    from iblkit.fiatlux.proxy import check_inside, read_proxy
+    from iblkit.render.schema import read_scene_file, validate_scene
+    sp = Path(scene_path)
+    spec = validate_scene(read_scene_file(sp), sp.parent, sp)
+    env = spec.get("environment")
+    if env is None or env["kind"] != "probes":
+        raise IblkitError("the scene's environment has no probes with positions", path=sp,
+                          hint='give "environment": {"probes": "probes.json", "proxy": "room.obj"}')
+    probes = env["probes"]
+    proxy = read_proxy(env["proxy"]) if env.get("proxy") else None
+    if proxy is not None:
+        check_inside(proxy, [p["position"] for p in probes], [p["name"] for p in probes], sp)
+    images = [load_probe_image(p) for p in probes]
+    regs = read_probe_regions(regions, len(probes)) if regions is not None else None
+    per_probe = probe_regions(probes, images, regs, **threshold)
+    lights, rep = source_lights(env, per_probe, proxy, illum=illum)
+    report = {"scene": str(sp.resolve()), "sources": rep,
+              "regions": [{"probe": p["name"], "count": len(r),
+                           "pixels": [x.pixels for x in r]} for p, r in zip(probes, per_probe)],
+              "max_power_balance_error": max((b["relative_error"] for s in rep for b in s["power_balance"]),
+                                             default=0.0)}
+    return lights, report
+
+
+def write_scene_sources(scene_path, out_dir, **kw) -> dict:
+    """:func:`scene_sources`, then lights.json (v2) and sources.json in *out_dir*; returns {name: path}."""
+    from iblkit.io import write_json
+    from iblkit.lights.export import write_positional_lights_json
+    lights, report = scene_sources(scene_path, **kw)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {"json": str(write_positional_lights_json(out / "lights.json", lights)),
+             "report": str(write_json(out / "sources.json", report, indent=1))}
+    return {"files": files, "lights": len(lights), **report}
