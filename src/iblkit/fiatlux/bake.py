@@ -256,18 +256,26 @@ def lights_scene(lights: list[dict]):
     return mi.load_dict(d) if len(d) > 1 else None
 
 
-def blocked_by_lights(scene, view: ProbeView, centres: np.ndarray) -> np.ndarray:
-    """(C,) the probe's view of a texel centre passes through one of the lights in *scene* (a source it saw)."""
+def light_pixels(p: dict, shape, lights, proxy_sc, grow: int = 2) -> np.ndarray:
+    """(H, W) pixels of probe *p* whose ray meets one of the *lights* (a Mitsuba scene) before the proxy,
+    grown by *grow* pixels: the source as the probe recorded it, with its partly covered edge pixels
+    (and the bilinear taps that reach them)."""
+    from scipy import ndimage
     from iblkit.fiatlux.raycast import intersect
-    out = np.zeros(len(view.seen), bool)
-    idx = np.flatnonzero(view.seen)
-    if len(idx):
-        S = view.origin[idx]
-        v = centres[idx] - S
-        dist = np.sqrt(np.einsum("ij,ij->i", v, v))
-        t, _, _, _ = intersect(scene, S, v / dist[:, None])
-        out[idx] = t < dist
-    return out
+    from iblkit.fiatlux.sources import ball_points
+    from iblkit.probe import pixel_to_direction, resolve
+    fmt, conv = resolve(p["mapping"], p.get("convention"))
+    h, w = shape
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    d, ok = pixel_to_direction(fmt, xx.ravel(), yy.ravel(), h, w, conv)
+    d = d[ok] @ np.asarray(p["rotation"], np.float64).T
+    o = ball_points(p, xx.ravel()[ok], yy.ravel()[ok], h)
+    tl, _, _, _ = intersect(lights, o, d)
+    tp, _, _, _ = intersect(proxy_sc, o, d)
+    m = np.zeros(h * w, bool)
+    m[np.flatnonzero(ok)] = tl < tp
+    m = m.reshape(h, w)
+    return ndimage.binary_dilation(m, np.ones((3, 3)), iterations=grow) if grow and m.any() else m
 
 
 def bake_probes(env: dict, proxy: Proxy, *, texel_size: float = TEXEL_SIZE_M, source_masks=None,
@@ -276,6 +284,9 @@ def bake_probes(env: dict, proxy: Proxy, *, texel_size: float = TEXEL_SIZE_M, so
 
     source_masks : optional list (one per probe) of (H, W) bool pixel masks of concentrated sources;
         their texels are left out of ``lighting`` (and filled), not out of ``radiance``.
+    exclude_lights : scene-schema area lights (polygons, spheres) standing for sources the probes saw;
+        without *source_masks*, each probe's pixels that see one of them (grown by two pixels) are the
+        source masks.
     """
     from iblkit.fiatlux.raycast import proxy_scene
     from iblkit.fiatlux.proxy import check_inside
@@ -289,11 +300,9 @@ def bake_probes(env: dict, proxy: Proxy, *, texel_size: float = TEXEL_SIZE_M, so
     radiance = fill_unseen(atlas, L, seen)
     lighting = radiance
     lscene = lights_scene(exclude_lights) if exclude_lights else None
-    if lscene is not None:
-        excl = [blocked_by_lights(lscene, v, atlas.centre) for v in views]
-        Ll, seen_l = blend(views, env.get("blend", "weighted"), excl)
-        lighting = fill_unseen(atlas, Ll, seen_l)
-    elif source_masks is not None:
+    if lscene is not None and source_masks is None:
+        source_masks = [light_pixels(p, im.shape[:2], lscene, scene) for p, im in zip(probes, images)]
+    if source_masks is not None:
         excl = []
         for v, m in zip(views, source_masks):
             if m is None:
