@@ -43,7 +43,7 @@ def box_exit(o, d, lo=BOX_MIN, hi=BOX_MAX):
     return o + t[:, None] * d
 
 
-def checker(X, size=0.5):
+def checker(X, size=1.0):
     """A radiance pattern on the walls: a colour checker of *size* metres plus a smooth ramp, (N, 3)."""
     k = np.floor(X / size).astype(int).sum(axis=1) % 2
     base = np.stack([0.4 + 0.1 * X[:, 0], 0.5 + 0.1 * X[:, 1], 0.6 + 0.05 * X[:, 2]], axis=1)

@@ -14,10 +14,13 @@ three fixed-point steps converge to ≪ 1 mm. The radiance is the probe image
 at D (bilinear), times the probe's ``scale``, divided by its mirror
 reflectivity.
 
-Blending (``"weighted"``, the default): w_k = cos θ_k / d_k² · √(1 − r_k²),
+Blending (``"weighted"``, the default): w_k = (cos θ_k / d_k² · (1 − r_k²))⁴,
 the inverse of the wall area one probe pixel covers (mirror-ball pixels all
 subtend 16/N² sr, so footprint ∝ d²/cos θ) times a fall-off toward the ball's
-rim, where the reflection grazes the ball and the image is stretched. The
+rim, where the reflection grazes the ball and the image is stretched, raised
+to the 4th power so the sharpest view dominates (with the plain ratio,
+oblique views blur a checker on the walls: 13 % of texels off by > 5 %
+against 3.6 % with the 4th power, tests/fiatlux/test_bake.py). The
 weights change continuously wherever visibility does not, so walls seen by
 two probes show no seam where the "nearest" choice switches probe (a seam is
 where the probes disagree, e.g. at a piece of furniture the proxy lacks).
@@ -40,7 +43,9 @@ TEXEL_SIZE_M = 0.025
 #: a probe pixel farther than this (in u² + v²) from the ball centre is not used (rim: grazing reflection)
 RIM_R2 = 0.985
 #: median |log ratio| of overlapping probes above which their positions are taken to contradict the images
-MAX_DISAGREEMENT = 0.35
+MAX_DISAGREEMENT = 0.15
+#: exponent of the blend weight: sharper than the plain footprint ratio (less blur from oblique views)
+WEIGHT_POWER = 4.0
 
 
 @dataclass
@@ -163,12 +168,12 @@ def project_probe(p: dict, image: np.ndarray, atlas: Atlas, scene) -> ProbeView:
         u, vv = (x + 0.5) * (2.0 / h) - 1.0, 1.0 - (y + 0.5) * (2.0 / h)
         r2 = u * u + vv * vv
         seen &= r2 < min(RIM_R2, (1 - 1.5 / h) ** 2)
-        g = np.sqrt(np.clip(1 - r2, 0, 1))
+        g = np.clip(1 - r2, 0, 1)
     L = _lookup(image, fmt, conv, dl, "bilinear")
     L = L * np.asarray(p["scale"], np.float64) / np.asarray(p["mirror_reflectivity"], np.float64)
     cos = np.clip(-np.einsum("ij,ij->i", d, atlas.normal[idx]), 0.0, 1.0)
     seen &= cos > 1e-3
-    wgt = np.where(seen, cos / np.maximum(dist, 1e-6) ** 2 * g, 0.0)
+    wgt = np.where(seen, (cos / np.maximum(dist, 1e-6) ** 2 * g) ** WEIGHT_POWER, 0.0)
     n = len(atlas.valid)
 
     def full(a, fill=0.0):
@@ -206,7 +211,8 @@ def fill_unseen(atlas: Atlas, radiance: np.ndarray, seen: np.ndarray) -> np.ndar
 
 def agreement(views: list[ProbeView], atlas: Atlas) -> list[dict]:
     """How well each pair of probes agrees where both see the proxy: per channel the median ratio
-    (area-weighted) and the median |log ratio| of luminance."""
+    (a radiometric scale between them) and the median absolute deviation of the log luminance ratio
+    about its median (``median_abs_log_ratio``: ≈ 0 when both see the same radiance there)."""
     out = []
     for a in range(len(views)):
         for b in range(a + 1, len(views)):
@@ -217,7 +223,10 @@ def agreement(views: list[ProbeView], atlas: Atlas) -> list[dict]:
             ra, rb = views[a].radiance[both], views[b].radiance[both]
             ratio = np.median(ra / np.maximum(rb, 1e-12), axis=0)
             Ya, Yb = ra @ [0.2126, 0.7152, 0.0722], rb @ [0.2126, 0.7152, 0.0722]
-            dis = float(np.median(np.abs(np.log(np.maximum(Ya, 1e-12) / np.maximum(Yb, 1e-12)))))
+            lr = np.log(np.maximum(Ya, 1e-12) / np.maximum(Yb, 1e-12))
+            # a common factor is an exposure or white-balance difference (reported as median_ratio); a
+            # spread about it means the probes see different things at the same proxy point
+            dis = float(np.median(np.abs(lr - np.median(lr))))
             out.append({"probes": [views[a].name, views[b].name], "texels": int(both.sum()),
                         "area_m2": float(atlas.area[both].sum()), "median_ratio": ratio.tolist(),
                         "median_abs_log_ratio": dis})
