@@ -18,7 +18,7 @@ import numpy as np
 
 from iblkit.errors import IblkitError
 from iblkit.probe.rotation import as_rotation
-from iblkit.sun.recover import SUN_JSON_KEYS, SunResult
+from iblkit.sun.result import SUN_JSON_KEYS, SunResult
 
 
 def rotate_sun(result: SunResult, rotation) -> SunResult:
