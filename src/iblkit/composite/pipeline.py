@@ -179,7 +179,13 @@ def _local_scene(cs: CompositeScene, warns: list):
                            ground.normal if ground is not None else None)
     sun_dir = cs.lighting.sun["direction"] if cs.lighting.sun is not None else None
     sun_in_env = check_sun_not_in_environment(cs.lighting)
-    return build_local_meshes(cs.camera, cs.local, geoms, sun_dir), sun_in_env
+    meshes = build_local_meshes(cs.camera, cs.local, geoms, sun_dir)
+    env = cs.lighting.environment if isinstance(cs.lighting.environment, dict) else {}
+    if env.get("probes") and env.get("proxy"):
+        # indoors the ground patch stops at the walls of the proxy (iblkit.fiatlux.local)
+        from iblkit.fiatlux.local import clip_to_proxy
+        meshes = clip_to_proxy(meshes, env["proxy"])
+    return meshes, sun_in_env
 
 
 def _coverages(with_: HalfRenders, without: HalfRenders, nloc: int, hw) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,124 @@
+"""Sources as positioned lights: triangulation, solid angles, the dev shoot's lamp and windows."""
+import json
+
+import numpy as np
+import pytest
+
+from iblkit.errors import IblkitError
+from iblkit.fiatlux.sources import polygon_solid_angle, sphere_solid_angle, triangulate
+
+
+def test_triangulate_recovers_a_point_from_noisy_rays():
+    rng = np.random.default_rng(1)
+    X = np.array([0.3, 2.1, -0.7])
+    O = rng.uniform(-2, 2, (4, 3))
+    D = X - O
+    x, gap = triangulate(O, D)
+    np.testing.assert_allclose(x, X, atol=1e-12)
+    assert gap < 1e-12
+    x, gap = triangulate(O, D + rng.normal(0, 0.01, D.shape))
+    assert np.linalg.norm(x - X) < 0.05 and gap > 0
+
+
+def test_solid_angles_match_closed_forms():
+    # a square of side 2a at distance h, seen from above its centre: Ω = 4 asin(a² / (a² + h²))
+    a, h = 0.6, 1.3
+    sq = np.array([[-a, -a, h], [a, -a, h], [a, a, h], [-a, a, h]])
+    assert polygon_solid_angle(sq, np.zeros(3)) == pytest.approx(4 * np.arcsin(a * a / (a * a + h * h)), rel=1e-12)
+    # sphere: 2π(1 − cos α), sin α = r/d
+    assert sphere_solid_angle([0, 0, 2.0], 0.5, [0, 0, 0]) == pytest.approx(2 * np.pi * (1 - np.sqrt(1 - 1 / 16)))
+
+
+@pytest.fixture(scope="module")
+def dev_sources(shared_data):
+    from iblkit.fiatlux.extract import scene_sources
+    d = shared_data / "synthetic" / "fiatlux-dev"
+    lights, report = scene_sources(d / "scene.json")
+    return d, json.loads((d / "truth.json").read_text()), lights, report
+
+
+def test_lamp_is_triangulated_within_2_cm(dev_sources):
+    _, truth, lights, _ = dev_sources
+    spheres = [a for a in lights if a["shape"] == "sphere"]
+    assert len(spheres) == 1
+    lamp = truth["lamp"]
+    assert np.linalg.norm(np.subtract(spheres[0]["center"], lamp["center"])) < 0.02
+    assert spheres[0]["radius"] == pytest.approx(lamp["radius"], rel=0.1)
+
+
+def test_lamp_power_matches_the_truth_from_each_probe(dev_sources):
+    # truth.json: a sphere lamp of power Φ has radiance Φ·rgb / (4π² r²)
+    _, truth, lights, _ = dev_sources
+    lamp = truth["lamp"]
+    L = np.array(lamp["rgb"]) * lamp["power_W"] / (4 * np.pi ** 2 * lamp["radius"] ** 2)
+    s = next(a for a in lights if a["shape"] == "sphere")
+    for c in truth["probes"]:
+        true_power = L * sphere_solid_angle(lamp["center"], lamp["radius"], c)
+        got = np.asarray(s["radiance"]) * sphere_solid_angle(s["center"], s["radius"], c)
+        np.testing.assert_allclose(got, true_power, rtol=0.05)
+
+
+def test_windows_become_polygons_on_their_walls(dev_sources):
+    _, truth, lights, _ = dev_sources
+    polys = [np.asarray(a["polygon"]) for a in lights if a["shape"] == "polygon"]
+    assert len(polys) == len(truth["windows"])
+    for w in truth["windows"]:
+        ax, const = (0, truth["room"]["x"][0]) if w["wall"] == "-x" else (2, truth["room"]["z"][0])
+        other = 2 if ax == 0 else 0
+        P = next(p for p in polys if abs(p[:, ax].mean() - const) < 0.05)
+        np.testing.assert_allclose([P[:, other].min(), P[:, other].max()], w["a"], atol=0.05)
+        np.testing.assert_allclose([P[:, 1].min(), P[:, 1].max()], w["y"], atol=0.05)
+        a = next(a for a in lights if a["shape"] == "polygon" and np.allclose(a["polygon"], P))
+        np.testing.assert_allclose(a["radiance"], np.array(w["rgb"]) * w["strength"], rtol=0.1)
+
+
+def test_power_balance_is_reported_per_probe(dev_sources):
+    _, _, lights, report = dev_sources
+    for a, s in zip(lights, report["sources"]):
+        assert len(a["power_balance"]) == len(s["probes"]) >= 2
+        for b in a["power_balance"]:
+            err = np.abs(np.subtract(b["light_power"], b["recorded_power"])).max() / max(b["recorded_power"])
+            assert b["relative_error"] == pytest.approx(err)
+
+
+def test_regions_polygon_outside_its_probe_image_is_refused(shared_data, tmp_path):
+    from iblkit.fiatlux.extract import write_scene_sources
+    d = shared_data / "synthetic" / "fiatlux-dev"
+    reg = tmp_path / "regions.json"
+    reg.write_text(json.dumps({"regions": [{"probe": 0, "polygon": [[10, 10], [300, 10], [300, 40]]}]}))
+    out = tmp_path / "out"
+    with pytest.raises(IblkitError, match="outside the 256×256 image") as e:
+        write_scene_sources(d / "scene.json", out, regions=reg)
+    assert "regions.json" in str(e.value)
+    assert not out.exists()
+    reg.write_text(json.dumps({"regions": [{"probe": 5, "polygon": [[10, 10], [30, 10], [30, 40]]}]}))
+    with pytest.raises(IblkitError, match="probe 5"):
+        write_scene_sources(d / "scene.json", out, regions=reg)
+
+
+def test_lights_json_v2_round_trips_into_the_scene_model(tmp_path):
+    from iblkit.lights.export import read_lights_json, write_positional_lights_json
+    from iblkit.render.schema import validate_scene
+    lights = [{"name": "w", "shape": "polygon", "polygon": [[0, 1, 0], [1, 1, 0], [1, 2, 0]], "radiance": [1, 2, 3],
+               "illum": True},
+              {"name": "lamp", "shape": "sphere", "center": [0, 2, 0], "radius": 0.1, "radiance": [5, 5, 5],
+               "illum": False}]
+    p = write_positional_lights_json(tmp_path / "lights.json", lights)
+    doc = read_lights_json(p)
+    assert [a["shape"] for a in doc["area_lights"]] == ["polygon", "sphere"]
+    spec = validate_scene({"camera": {"position": [0, 1, 3], "look_at": [0, 1, 0], "width": 8, "height": 8},
+                           "lights": str(p),
+                           "environment": {"constant": [0.1, 0.1, 0.1]}})
+    al = spec["area_lights"]
+    assert al[0]["polygon"] == lights[0]["polygon"] and al[0]["illum"] is True
+    assert al[1]["center"] == [0, 2, 0] and al[1]["radius"] == 0.1 and al[1]["illum"] is False
+    bad = json.loads(p.read_text())
+    bad["lights"][0]["vertices"] = [[0, 1, 0], [1, 1, 0]]
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    with pytest.raises(IblkitError, match="vertices"):
+        read_lights_json(tmp_path / "bad.json")
+    bad["format"] = "iblkit-lights/1"
+    bad["lights"][0]["vertices"] = lights[0]["polygon"]
+    (tmp_path / "v1.json").write_text(json.dumps(bad))
+    with pytest.raises(IblkitError, match="type"):
+        read_lights_json(tmp_path / "v1.json")
