@@ -1,0 +1,142 @@
+"""Fiat Lux (chapter §6.2.3) on a scene-only shoot: bake time, render throughput, composite accuracy.
+
+    python bench/fiatlux.py [SHOOT] [--spp N]
+
+SHOOT defaults to ../shared/data/synthetic/fiatlux-dev. Every number is read
+from the shoot's files (truth.json for checking only). Prints tables of
+
+* baking the proxy for the shoot's probes (seconds), and the render throughput
+  with the proxy environment against a distant map (the probe nearest the
+  objects, same scene, same spp, measured in the same run);
+* the composites — the proxy as the shoot gives it, the proxy plus the lights of
+  ``iblkit lights --sources --scene``, and the peer: the probe nearest the
+  objects' centroid as a distant map — on each object's pixels (mask > 0.99):
+  mean / truth, the 4×4-block relative RMSE over blocks wholly inside objects,
+  and the floor albedo (median) / truth.json's;
+* the sources: the lamp's triangulation error and the power balance per probe.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "bench"))
+from _table import print_table  # noqa: E402
+
+
+def block_rmse(c, t, mask, b=4):
+    """Relative RMSE of b×b block means over the blocks wholly inside *mask*."""
+    h, w = (mask.shape[0] // b) * b, (mask.shape[1] // b) * b
+    def blocks(a):
+        return a[:h, :w].reshape(h // b, b, w // b, b, -1).mean(axis=(1, 3))
+    inside = mask[:h, :w].reshape(h // b, b, w // b, b).all(axis=(1, 3))
+    cb, tb = blocks(c)[inside], blocks(t)[inside]
+    return float(np.sqrt(np.mean(((cb - tb) / np.maximum(tb, 1e-6)) ** 2))), int(inside.sum())
+
+
+def composite(shoot: Path, scene: dict, spp: int, work: Path, tag: str) -> Path:
+    """Run ``iblkit composite --shoot`` on a copy of *shoot* whose scene.json is *scene*."""
+    d = work / tag
+    d.mkdir()
+    for p in shoot.iterdir():
+        if p.name != "scene.json":
+            os.symlink(p, d / p.name)
+    (d / "scene.json").write_text(json.dumps(scene))
+    out = work / f"{tag}_out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    subprocess.run([sys.executable, "-m", "iblkit.cli", "composite", "--shoot", str(d), "--out", str(out),
+                    "--spp", str(spp), "--quiet"], check=True, env=env)
+    return out
+
+
+def metrics(shoot: Path, out: Path, truth: dict) -> dict:
+    from iblkit.io import read_image
+    c = read_image(out / "composite.exr")
+    t = read_image(shoot / "truth.exr")
+    res = {}
+    allm = np.zeros(c.shape[:2], bool)
+    for mf in sorted(shoot.glob("mask_*.exr")):
+        m = read_image(mf)[..., 0] > 0.99
+        allm |= m
+        res[mf.stem[5:]] = float(np.mean(c[m].mean(0) / t[m].mean(0)))
+    res["block_rmse"], res["blocks"] = block_rmse(c, t, allm)
+    alb = json.loads((out / "composite.json").read_text())["albedo"]["median_albedo"]
+    res["floor_albedo"] = (np.asarray(alb) / np.asarray(truth["walls_albedo"]["floor"])).tolist()
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("shoot", nargs="?", default=str(ROOT / ".." / "shared" / "data" / "synthetic" / "fiatlux-dev"))
+    ap.add_argument("--spp", type=int, default=64)
+    a = ap.parse_args()
+    shoot = Path(a.shoot).resolve()
+    truth = json.loads((shoot / "truth.json").read_text())
+    scene = json.loads((shoot / "scene.json").read_text())
+
+    from iblkit._mitsuba import mitsuba
+    mitsuba()
+    from iblkit.fiatlux.bake import bake_probes
+    from iblkit.fiatlux.extract import scene_sources
+    from iblkit.fiatlux.proxy import read_proxy
+    from iblkit.render.schema import read_scene_file, validate_scene
+    spec = validate_scene(read_scene_file(shoot / "scene.json"), shoot, shoot / "scene.json")
+    env = spec["environment"]
+    t0 = time.perf_counter()
+    bake = bake_probes(env, read_proxy(env["proxy"]))
+    t_bake = time.perf_counter() - t0
+
+    lights, rep = scene_sources(shoot / "scene.json")
+    work = Path(tempfile.mkdtemp(prefix="iblkit-fiatlux-"))
+    try:
+        from iblkit.lights.export import write_positional_lights_json
+        lj = write_positional_lights_json(work / "lights.json", lights)
+        # the peer: the probe nearest the objects' centroid, as a distant map
+        centroid = np.mean([o["center"] for o in truth["objects"]], axis=0)
+        k = int(np.argmin([np.linalg.norm(np.subtract(p["position"], centroid)) for p in env["probes"]]))
+        distant = {**scene, "environment": {"file": env["probes"][k]["file"], "mapping": env["probes"][k]["mapping"]}}
+        with_lights = {**scene, "lights": str(lj)}
+        rows, thr = [], {}
+        for tag, sc in (("proxy", scene), ("proxy + lights", with_lights), ("nearest probe, distant", distant)):
+            t1 = time.perf_counter()
+            out = composite(shoot, sc, a.spp, work, tag.replace(" ", "_").replace(",", ""))
+            thr[tag] = time.perf_counter() - t1
+            m = metrics(shoot, out, truth)
+            rows.append([tag] + [f"{m[n]:.3f}" for n in m if n not in ("block_rmse", "blocks", "floor_albedo")]
+                        + [f"{100 * m['block_rmse']:.1f} %", " ".join(f"{x:.3f}" for x in m["floor_albedo"]),
+                           f"{thr[tag]:.0f}"])
+            names = [n for n in m if n not in ("block_rmse", "blocks", "floor_albedo")]
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    print_table(f"Fiat Lux bake ({shoot.name})", ["probes", "cells", "texel (m)", "bake (s)", "unseen cells"],
+                [[len(env["probes"]), bake.report["cells"], bake.report["texel_size_m"], f"{t_bake:.2f}",
+                  bake.report["unseen_cells"]]])
+    print_table(f"composite vs truth ({a.spp} spp): object mean / truth, block RMSE, floor albedo / truth.json",
+                ["light"] + [f"{n} mean" for n in names] + ["4×4 block RMSE", "floor albedo", "composite (s)"], rows)
+    print_table("composite time ratio (proxy / distant map: throughput ratio = distant / proxy)",
+                ["proxy", "proxy + lights"],
+                [[f"{thr['nearest probe, distant'] / thr['proxy']:.2f}",
+                  f"{thr['nearest probe, distant'] / thr['proxy + lights']:.2f}"]])
+    srows = []
+    lamp = truth.get("lamp")
+    for s, l in zip(rep, lights):
+        err = (f"{100 * np.linalg.norm(np.subtract(l['center'], lamp['center'])):.2f} cm"
+               if l["shape"] == "sphere" and lamp else "")
+        srows.append([s["name"], s["shape"], ",".join(s["probes"]), f"{s.get('ray_gap_m', 0) * 100:.2f} cm", err,
+                      " ".join(f"{100 * b['relative_error']:.2f} %" for b in s["power_balance"])])
+    print_table("sources", ["source", "shape", "probes", "ray gap", "lamp error", "power balance per probe"], srows)
+
+
+if __name__ == "__main__":
+    main()
