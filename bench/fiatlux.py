@@ -130,7 +130,7 @@ def main() -> None:
                   f"{thr['nearest probe, distant'] / thr['proxy + lights']:.2f}"]])
     srows = []
     lamp = truth.get("lamp")
-    for s, l in zip(rep, lights):
+    for s, l in zip(rep["sources"], lights):
         err = (f"{100 * np.linalg.norm(np.subtract(l['center'], lamp['center'])):.2f} cm"
                if l["shape"] == "sphere" and lamp else "")
         srows.append([s["name"], s["shape"], ",".join(s["probes"]), f"{s.get('ray_gap_m', 0) * 100:.2f} cm", err,

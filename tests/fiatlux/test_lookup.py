@@ -55,3 +55,51 @@ def test_one_bright_wall_gives_the_analytic_irradiance(tmp_path):
     F = sum(F_corner(abs(x), abs(z)) for x in (BOX_MIN[0], BOX_MAX[0]) for z in (BOX_MIN[2], BOX_MAX[2]))
     expected = 0.5 / np.pi * L * np.pi * F
     assert out.mean() == pytest.approx(expected, rel=0.02)
+
+
+def test_hanging_sphere_irradiance_and_density(tmp_path):
+    # a dark room (walls 0.01) with an illum sphere of radiance L hanging in it: at a point facing it the
+    # irradiance is E = π L sin²α (fully above the horizon); sample()'s density equals pdf()
+    import drjit as dr
+    from iblkit._mitsuba import mitsuba
+    from iblkit.fiatlux.bake import bake_probes
+    from iblkit.fiatlux.lookup import ProxyLookup
+    from iblkit.fiatlux.proxy import read_proxy
+    from iblkit.render.schema.light import environment
+    mi = mitsuba()
+    obj = write_obj(tmp_path / "room.obj", box_triangles())
+    c = np.array([0.3, 1.0, 0.2])
+    img = mirrorball_probe(c, n=64, fn=lambda X: np.full((len(X), 3), 0.01))
+    env = environment({"probes": [{"file": _probe_file(tmp_path, "p.exr", img), "position": c.tolist()}],
+                       "proxy": str(obj)}, None, "s")
+    proxy = read_proxy(obj)
+    L, r, centre = 40.0, 0.1, np.array([0.0, 2.0, 0.0])
+    lk = ProxyLookup(proxy, bake_probes(env, proxy, texel_size=0.1),
+                     spheres=[{"center": centre.tolist(), "radius": r, "radiance": [L, L, L]}])
+    n = 200_000
+    rng = np.random.default_rng(0)
+    zn = dr.zeros(mi.Float, n)
+    p = mi.Point3f(zn, zn + 0.5, zn)
+    u1 = mi.Float(rng.random(n).astype(np.float32))
+    u2 = mi.Point2f(mi.Float(rng.random(n).astype(np.float32)), mi.Float(rng.random(n).astype(np.float32)))
+    act = dr.full(mi.Bool, True, n)
+    d, pdf = lk.sample(p, u1, u2, act)
+    Le = lk.eval(p, d, mi.Bool(False), act)
+    pdf2 = lk.pdf(p, d, act)
+    cos = dr.maximum(d.y, 0.0)
+    contrib = dr.select(pdf > 0, Le.x * cos / pdf, 0.0)
+    wall = 0.01 * np.pi                         # the walls' own irradiance (radiance 0.01 over the hemisphere)
+    sin2 = (r / (centre[1] - 0.5)) ** 2
+    E = float(np.asarray(contrib).mean())
+    assert E == pytest.approx(np.pi * L * sin2 + wall * (1 - sin2), rel=0.02)
+    a, b = np.asarray(pdf), np.asarray(pdf2)
+    keep = a > 0
+    np.testing.assert_allclose(a[keep], b[keep], rtol=1e-3)
+    # camera rays see through the illum sphere (the photographed detail behind it)
+    # (16 lanes: LLVM cannot compile some width-1 kernels)
+    z = dr.zeros(mi.Float, 16)
+    p16, up = mi.Point3f(z, z + 0.5, z), mi.Vector3f(z, z + 1.0, z)
+    cam = np.asarray(lk.eval(p16, up, mi.Bool(True), mi.Bool(True)).x)
+    other = np.asarray(lk.eval(p16, up, mi.Bool(False), mi.Bool(True)).x)
+    np.testing.assert_allclose(cam, 0.01, rtol=0.05)
+    np.testing.assert_allclose(other, L, rtol=1e-6)

@@ -93,7 +93,8 @@ def scene_from_dict(d: dict, *, base, plate_path=None, lighting: Lighting | None
     r = spec["render"]
     return CompositeScene(plate=plate, camera=camera, local=local, lighting=lighting,
                           objects=_absolute_paths(raw.get("objects", []) or [], base),
-                          area_lights=_absolute_paths(raw.get("area_lights", []) or [], base),
+                          area_lights=_absolute_paths(raw.get("area_lights", []) or [], base)
+                          + _positional_lights(spec, raw),
                           max_depth=r["max_depth"], seed=r["seed"], caustics=r["caustics"],
                           plate_path=comp["plate"], camera_solve=solve, source=source,
                           version=spec["version"], options=comp["options"])
@@ -111,6 +112,18 @@ def _camera(raw, spec, plate_hw, source) -> tuple[Camera, CameraSolve | None]:
                                          vfov_deg=c.get("vfov_deg"))
         return solve.camera, solve
     return camera_from_spec(spec["camera"], src=source), None
+
+
+def _positional_lights(spec: dict, raw: dict) -> list[dict]:
+    """The positional lights of a ``lights`` file (lights.json version 2) as scene ``area_lights`` entries
+    (the validator appends them after the scene's own ``area_lights``)."""
+    out = []
+    for a in spec["area_lights"][len(raw.get("area_lights") or []):]:
+        e = {"name": a["name"], "shape": a["shape"], "radiance": list(a["radiance"]), "illum": bool(a["illum"])}
+        e.update({"vertices": a["polygon"]} if a["shape"] == "polygon" else
+                 {"center": list(a["center"]), "radius": float(a["radius"])})
+        out.append(e)
+    return out
 
 
 def _absolute_paths(entries: list, base: Path) -> list[dict]:

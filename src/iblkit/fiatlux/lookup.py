@@ -28,7 +28,7 @@ from iblkit.render.lookup import LightLookup, luminance
 class ProxyLookup(LightLookup):
     """Baked probes on a proxy mesh, looked up and importance-sampled inside the render kernel."""
 
-    def __init__(self, proxy: Proxy, bake: Bake, strength: float = 1.0):
+    def __init__(self, proxy: Proxy, bake: Bake, strength: float = 1.0, spheres: list | None = None):
         from iblkit._mitsuba import mitsuba
         from iblkit.fiatlux.raycast import proxy_scene
         import drjit as dr
@@ -58,6 +58,15 @@ class ProxyLookup(LightLookup):
         self.tri = mi.UInt32(A.triangle.astype(np.uint32))
         self.half = mi.Bool(A.half)
         self.select_weight = float(luminance((bake.lighting * A.area[:, None]).sum(0) * s))
+        # sources hanging in the room (not on the proxy): analytic spheres, illum, sampled by cone
+        self.spheres = [(tuple(float(x) for x in a["center"]), float(a["radius"]),
+                         tuple(float(x) * s for x in a["radiance"])) for a in (spheres or [])]
+        if self.spheres:
+            pw = np.array([luminance(L) * r * r for _, r, L in self.spheres])
+            cells = float(luminance((bake.lighting * A.area[:, None]).sum(0) * s)) / np.pi
+            # probability of sampling a sphere rather than a cell: by power (π r² L vs Σ A L, both /π)
+            self.q_sphere = float(np.clip(pw.sum() * np.pi / (pw.sum() * np.pi + cells * np.pi), 0.05, 0.95))
+            self.sphere_sel = (pw / pw.sum()).tolist()
 
     # -- helpers (Dr.Jit) ------------------------------------------------------------------------
     def _hit(self, p, d, active):
@@ -86,15 +95,79 @@ class ProxyLookup(LightLookup):
 
     # -- the interface ---------------------------------------------------------------------------
     def eval(self, p, d, camera_ray, active):
-        dr = self.dr
-        ok, _, _, cell = self._hit(p, d, active)
-        return dr.select(camera_ray, self._rgb(self.cam, cell, ok), self._rgb(self.light, cell, ok))
+        mi, dr = self.mi, self.dr
+        ok, t, _, cell = self._hit(p, d, active)
+        L = dr.select(camera_ray, self._rgb(self.cam, cell, ok), self._rgb(self.light, cell, ok))
+        t_best = dr.select(ok, t, dr.inf)
+        for c, r, Ls in self.spheres:
+            ts = self._sphere_t(p, d, c, r)
+            hit = ~camera_ray & (ts < t_best)          # illum: camera rays see the photographed detail
+            L = dr.select(hit, mi.Spectrum(*Ls), L)
+            t_best = dr.select(hit, ts, t_best)
+        return L
 
     def pdf(self, p, d, active):
         ok, t, prim, cell = self._hit(p, d, active)
-        return self._density(d, t, prim, cell, ok)
+        pc = self._density(d, t, prim, cell, ok)
+        if not self.spheres:
+            return pc
+        return (1.0 - self.q_sphere) * pc + self.q_sphere * self._sphere_pdf(p, d)
+
+    # -- spheres -----------------------------------------------------------------------------------
+    def _sphere_t(self, p, d, c, r):
+        mi, dr = self.mi, self.dr
+        oc = p - mi.Point3f(*c)
+        b = dr.dot(oc, d)
+        disc = b * b - (dr.squared_norm(oc) - r * r)
+        t = -b - dr.safe_sqrt(disc)
+        return dr.select((disc > 0) & (t > 0), t, dr.inf)
+
+    def _cone(self, p, c, r):
+        """Axis, 1 − cos α of the cone the sphere subtends from p (0 when p is inside)."""
+        mi, dr = self.mi, self.dr
+        v = mi.Point3f(*c) - p
+        d2 = dr.squared_norm(v)
+        s = dr.minimum(r * r / d2, 1.0)
+        omc = s / (1.0 + dr.safe_sqrt(1.0 - s))           # 1 − √(1 − s) without cancellation
+        return v * dr.rsqrt(d2), dr.select(d2 > r * r, omc, 0.0)
+
+    def _sphere_pdf(self, p, d):
+        mi, dr = self.mi, self.dr
+        pdf = mi.Float(0.0)
+        for k, (c, r, _) in enumerate(self.spheres):
+            axis, omc = self._cone(p, c, r)
+            inside = (omc > 0) & (dr.squared_norm(d - axis) <= 2.0 * omc)
+            pdf += dr.select(inside, self.sphere_sel[k] / (dr.two_pi * dr.maximum(omc, 1e-30)), 0.0)
+        return pdf
+
+    def _sample_sphere(self, p, u1, u2):
+        mi, dr = self.mi, self.dr
+        cdf = np.cumsum(self.sphere_sel)
+        c0, r0, _ = self.spheres[-1]
+        axis, omc = self._cone(p, c0, r0)
+        for k in range(len(self.spheres) - 2, -1, -1):
+            a, o = self._cone(p, *self.spheres[k][:2])
+            pick = u1 < float(cdf[k])
+            axis, omc = dr.select(pick, a, axis), dr.select(pick, o, omc)
+        x = u2.x * omc                                     # 1 − cos θ, uniform in the cone
+        sin_t = dr.safe_sqrt(x * (2.0 - x))
+        sp, cp = dr.sincos(dr.two_pi * u2.y)
+        return dr.normalize(mi.Frame3f(axis).to_world(mi.Vector3f(sin_t * cp, sin_t * sp, 1.0 - x)))
 
     def sample(self, p, u1, u2, active):
+        mi, dr = self.mi, self.dr
+        if not self.spheres:
+            d, pdf = self._sample_cell(p, u1, u2, active)
+            return d, pdf
+        q = self.q_sphere
+        take = u1 < q
+        ds = self._sample_sphere(p, u1 / q, u2)
+        dc, pc = self._sample_cell(p, dr.clip((u1 - q) / (1.0 - q), 0.0, 0.99999994), u2, active & ~take)
+        d = dr.select(take, ds, dc)
+        # a cell sample hidden by the proxy itself is dropped (density 0), as without spheres
+        return d, dr.select(~take & (pc <= 0.0), 0.0, self.pdf(p, d, active))
+
+    def _sample_cell(self, p, u1, u2, active):
         mi, dr = self.mi, self.dr
         cell = self.dist.sample(u1, active)
         tri = dr.gather(mi.UInt32, self.tri, cell, active)
@@ -123,10 +196,21 @@ def probes_environment(env: dict, spec: dict) -> list:
     """Factory of the ``probes`` environment kind: bake the probes onto the proxy, one lookup.
 
     The scene's ``illum`` area lights (the extracted sources) are left out of the lighting bake:
-    each probe's view of a texel is dropped where such a light stands between the probe and it.
+    each probe's pixels that see such a light are dropped. A scene without them gets its hanging
+    sources found automatically (:mod:`iblkit.fiatlux.arealights`: seen by two or more probes,
+    triangulated off the proxy): they become analytic ``illum`` spheres of this lookup, and their
+    pixels leave the bake the same way; sources on the proxy (windows) stay in the bake, at
+    their place, sampled by power.
     """
-    from iblkit.fiatlux.bake import bake_probes
+    from iblkit.fiatlux.bake import bake_probes, load_probe_image
     from iblkit.fiatlux.proxy import read_proxy
     proxy = read_proxy(env["proxy"])
-    bake = bake_probes(env, proxy, exclude_lights=[a for a in spec.get("area_lights", []) if a.get("illum")])
-    return [ProxyLookup(proxy, bake, env.get("strength", 1.0))]
+    given = [a for a in spec.get("area_lights", []) if a.get("illum")]
+    spheres = []
+    images = [load_probe_image(p) for p in env["probes"]]
+    if not given and len(env["probes"]) >= 2:
+        from iblkit.fiatlux.arealights import probe_regions, source_lights
+        found, _ = source_lights(env, probe_regions(env["probes"], images), proxy)
+        spheres = [a for a in found if a["shape"] == "sphere"]
+    bake = bake_probes(env, proxy, exclude_lights=given or spheres, images=images)
+    return [ProxyLookup(proxy, bake, env.get("strength", 1.0), spheres=spheres)]
