@@ -76,6 +76,25 @@ def metrics(shoot: Path, out: Path, truth: dict) -> dict:
     return res
 
 
+def render_throughput(shoot: Path, scene: dict, env: dict, truth: dict, spp: int) -> dict:
+    """Samples per second rendering the shoot's objects and floor: proxy environment vs a distant map."""
+    from iblkit.render.api import load_scene, render
+    base = {k: v for k, v in scene.items() if k not in ("plate", "environment", "lights")}
+    base["objects"] = [{**o, "mesh": str(shoot / o["mesh"])} for o in scene["objects"]]
+    near = min(env["probes"], key=lambda p: np.linalg.norm(
+        np.subtract(p["position"], np.mean([o["center"] for o in truth["objects"]], axis=0))))
+    out = {}
+    for tag, e in (("distant", {"file": near["file"], "mapping": near["mapping"]}),
+                   ("proxy", {"probes": str(shoot / scene["environment"]["probes"]),
+                              "proxy": str(shoot / scene["environment"]["proxy"])})):
+        sc = load_scene({**base, "environment": e})
+        render(sc, spp=4, seed=0)                      # compile the kernels (and bake) outside the timing
+        t = time.perf_counter()
+        r = render(sc, spp=spp, seed=1)
+        out[tag] = r.image.shape[0] * r.image.shape[1] * spp / (time.perf_counter() - t)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("shoot", nargs="?", default=str(ROOT / ".." / "shared" / "data" / "synthetic" / "fiatlux-dev"))
@@ -98,6 +117,7 @@ def main() -> None:
     t_bake = time.perf_counter() - t0
 
     lights, rep = scene_sources(shoot / "scene.json")
+    thr_render = render_throughput(shoot, scene, env, truth, a.spp)
     work = Path(tempfile.mkdtemp(prefix="iblkit-fiatlux-"))
     try:
         from iblkit.lights.export import write_positional_lights_json
@@ -124,9 +144,11 @@ def main() -> None:
                   bake.report["unseen_cells"]]])
     print_table(f"composite vs truth ({a.spp} spp): object mean / truth, block RMSE, floor albedo / truth.json",
                 ["light"] + [f"{n} mean" for n in names] + ["4×4 block RMSE", "floor albedo", "composite (s)"], rows)
-    print_table("composite time ratio (proxy / distant map: throughput ratio = distant / proxy)",
-                ["proxy", "proxy + lights"],
-                [[f"{thr['nearest probe, distant'] / thr['proxy']:.2f}",
+    print_table("throughput vs the distant map (measured in this run)",
+                ["render samples/s: distant", "proxy", "ratio", "composite time ratio: proxy", "proxy + lights"],
+                [[f"{thr_render['distant']:.0f}", f"{thr_render['proxy']:.0f}",
+                  f"{thr_render['proxy'] / thr_render['distant']:.2f}",
+                  f"{thr['nearest probe, distant'] / thr['proxy']:.2f}",
                   f"{thr['nearest probe, distant'] / thr['proxy + lights']:.2f}"]])
     srows = []
     lamp = truth.get("lamp")

@@ -57,49 +57,30 @@ def test_one_bright_wall_gives_the_analytic_irradiance(tmp_path):
     assert out.mean() == pytest.approx(expected, rel=0.02)
 
 
-def test_hanging_sphere_irradiance_and_density(tmp_path):
-    # a dark room (walls 0.01) with an illum sphere of radiance L hanging in it: at a point facing it the
-    # irradiance is E = π L sin²α (fully above the horizon); sample()'s density equals pdf()
-    import drjit as dr
-    from iblkit._mitsuba import mitsuba
-    from iblkit.fiatlux.bake import bake_probes
-    from iblkit.fiatlux.lookup import ProxyLookup
-    from iblkit.fiatlux.proxy import read_proxy
-    from iblkit.render.schema.light import environment
-    mi = mitsuba()
+def test_hanging_lamp_found_from_two_probes_lights_a_card(tmp_path):
+    # a dark room (walls 0.01) with a lamp hanging below the ceiling, seen by two probes: the environment
+    # finds it (triangulated off the proxy), lights the card with E = π L sin²α (+ the walls), and does
+    # not count it twice (its smear on the ceiling leaves the bake)
+    from tests.fiatlux.conftest import box_exit
+    L, r, centre = 200.0, 0.1, np.array([0.0, 2.0, 0.0])
+
+    def room(o):
+        def fn(X):
+            d = X - o
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            oc = o - centre
+            b = d @ oc
+            disc = b * b - (oc @ oc - r * r)
+            hit = (disc > 0) & (-b - np.sqrt(np.maximum(disc, 0)) > 0)
+            return np.where(hit[:, None], L, 0.01) * np.ones((1, 3))
+        return fn
     obj = write_obj(tmp_path / "room.obj", box_triangles())
-    c = np.array([0.3, 1.0, 0.2])
-    img = mirrorball_probe(c, n=64, fn=lambda X: np.full((len(X), 3), 0.01))
-    env = environment({"probes": [{"file": _probe_file(tmp_path, "p.exr", img), "position": c.tolist()}],
-                       "proxy": str(obj)}, None, "s")
-    proxy = read_proxy(obj)
-    L, r, centre = 40.0, 0.1, np.array([0.0, 2.0, 0.0])
-    lk = ProxyLookup(proxy, bake_probes(env, proxy, texel_size=0.1),
-                     spheres=[{"center": centre.tolist(), "radius": r, "radiance": [L, L, L]}])
-    n = 200_000
-    rng = np.random.default_rng(0)
-    zn = dr.zeros(mi.Float, n)
-    p = mi.Point3f(zn, zn + 0.5, zn)
-    u1 = mi.Float(rng.random(n).astype(np.float32))
-    u2 = mi.Point2f(mi.Float(rng.random(n).astype(np.float32)), mi.Float(rng.random(n).astype(np.float32)))
-    act = dr.full(mi.Bool, True, n)
-    d, pdf = lk.sample(p, u1, u2, act)
-    Le = lk.eval(p, d, mi.Bool(False), act)
-    pdf2 = lk.pdf(p, d, act)
-    cos = dr.maximum(d.y, 0.0)
-    contrib = dr.select(pdf > 0, Le.x * cos / pdf, 0.0)
-    wall = 0.01 * np.pi                         # the walls' own irradiance (radiance 0.01 over the hemisphere)
+    probes = []
+    for k, c in enumerate([np.array([-0.9, 1.0, 0.5]), np.array([1.0, 1.2, -0.6])]):
+        img = mirrorball_probe(c, n=256, fn=room(c))
+        probes.append({"file": _probe_file(tmp_path, f"p{k}.exr", img), "mapping": "mirrorball",
+                       "position": c.tolist()})
+    out = _render(_scene(tmp_path, probes, obj), 64)
     sin2 = (r / (centre[1] - 0.5)) ** 2
-    E = float(np.asarray(contrib).mean())
-    assert E == pytest.approx(np.pi * L * sin2 + wall * (1 - sin2), rel=0.02)
-    a, b = np.asarray(pdf), np.asarray(pdf2)
-    keep = a > 0
-    np.testing.assert_allclose(a[keep], b[keep], rtol=1e-3)
-    # camera rays see through the illum sphere (the photographed detail behind it)
-    # (16 lanes: LLVM cannot compile some width-1 kernels)
-    z = dr.zeros(mi.Float, 16)
-    p16, up = mi.Point3f(z, z + 0.5, z), mi.Vector3f(z, z + 1.0, z)
-    cam = np.asarray(lk.eval(p16, up, mi.Bool(True), mi.Bool(True)).x)
-    other = np.asarray(lk.eval(p16, up, mi.Bool(False), mi.Bool(True)).x)
-    np.testing.assert_allclose(cam, 0.01, rtol=0.05)
-    np.testing.assert_allclose(other, L, rtol=1e-6)
+    expected = 0.5 / np.pi * (np.pi * L * sin2 + 0.01 * np.pi * (1 - sin2))
+    assert out.mean() == pytest.approx(expected, rel=0.03)
