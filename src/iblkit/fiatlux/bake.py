@@ -4,7 +4,7 @@ Atlas: triangle k of the proxy gets an n_k × n_k grid over its barycentric
 coordinates (b1, b2), n_k = ⌈longest edge / texel size⌉; cell (i, j) covers
 b1 ∈ [i, i+1)/n_k, b2 ∈ [j, j+1)/n_k. Cells with i + j < n_k − 1 lie wholly
 inside the triangle (world area 2A/n_k²), cells with i + j = n_k − 1 are cut
-by the hypotenuse (their lower half, A/n_k²), the rest are unused.
+by the hypotenuse (their lower half, A/n_k²); only these are stored.
 
 Projection: a texel centre X is seen by probe k if the ray from the probe's
 reflection point S_k to X meets the proxy first at X. For a mirror ball of
@@ -50,7 +50,7 @@ WEIGHT_POWER = 4.0
 
 @dataclass
 class Atlas:
-    """Per-triangle texel grids (see the module docstring). Arrays are per cell (C = Σ n_k²)."""
+    """Per-triangle texel grids (see the module docstring). Arrays are per cell (C = Σ n_k(n_k + 1)/2)."""
 
     res: np.ndarray          # (F,) n_k
     offset: np.ndarray       # (F,) first cell of triangle k
@@ -60,28 +60,41 @@ class Atlas:
     centre: np.ndarray       # (C, 3) world centre (centroid of the part inside)
     area: np.ndarray         # (C,) m² (0 for unused cells)
     normal: np.ndarray       # (C, 3) the triangle's inward normal
+    row: np.ndarray | None = None    # (C,) i
+    col: np.ndarray | None = None    # (C,) j
 
 
 def proxy_atlas(proxy: Proxy, texel_size: float = TEXEL_SIZE_M) -> Atlas:
-    """The atlas of *proxy* at about *texel_size* metres per texel."""
+    """The atlas of *proxy* at about *texel_size* metres per texel.
+
+    Only cells that touch their triangle are stored, row by row: cell (i, j) of triangle k is
+    number offset_k + i n_k − i(i − 1)/2 + j (row i holds n_k − i cells).
+    """
     C = proxy.corners
     edges = np.linalg.norm(C[:, [1, 2, 0]] - C, axis=2)
     res = np.maximum(1, np.ceil(edges.max(axis=1) / texel_size)).astype(np.int64)
-    cnt = res * res
+    cnt = res * (res + 1) // 2
     offset = np.concatenate([[0], np.cumsum(cnt)[:-1]])
     tri = np.repeat(np.arange(len(res)), cnt)
-    local = np.arange(cnt.sum()) - offset[tri]
     n = res[tri]
-    i, j = local // n, local % n
-    valid = i + j <= n - 1
+    local = np.arange(cnt.sum()) - offset[tri]
+    # invert the row start s(i) = i n − i(i − 1)/2 (then correct the float rounding)
+    b = 2.0 * n + 1.0
+    i = np.floor((b - np.sqrt(np.maximum(b * b - 8.0 * local, 0.0))) / 2.0).astype(np.int64)
+    start = lambda r: r * n - r * (r - 1) // 2          # noqa: E731
+    i = np.where(start(i) > local, i - 1, i)
+    i = np.where(start(i + 1) <= local, i + 1, i)
+    j = local - start(i)
+    valid = np.ones(len(tri), bool)
     half = i + j == n - 1
     frac = np.where(half, 1.0 / 3.0, 0.5)
     b1, b2 = (i + frac) / n, (j + frac) / n
     c = C[tri]
     centre = c[:, 0] * (1 - b1 - b2)[:, None] + c[:, 1] * b1[:, None] + c[:, 2] * b2[:, None]
     A = proxy.areas[tri]
-    area = np.where(valid, np.where(half, A / n ** 2, 2 * A / n ** 2), 0.0)
-    return Atlas(res, offset, tri, valid, half, centre, area, proxy.normals[tri])
+    area = np.where(half, A / n ** 2, 2 * A / n ** 2)
+    return Atlas(res, offset, tri, valid, half, centre, area, proxy.normals[tri], i.astype(np.int32),
+                 j.astype(np.int32))
 
 
 def cell_of(atlas: Atlas, tri, b1, b2) -> np.ndarray:
@@ -90,7 +103,7 @@ def cell_of(atlas: Atlas, tri, b1, b2) -> np.ndarray:
     i = np.clip(np.floor(b1 * n), 0, n - 1).astype(np.int64)
     j = np.clip(np.floor(b2 * n), 0, n - 1).astype(np.int64)
     j = np.minimum(j, n - 1 - i)
-    return atlas.offset[tri] + i * n + j
+    return atlas.offset[tri] + i * n - i * (i - 1) // 2 + j
 
 
 @dataclass
@@ -151,8 +164,7 @@ def project_probe(p: dict, image: np.ndarray, atlas: Atlas, scene) -> ProbeView:
     from iblkit.probe import direction_to_pixel, resolve
     from iblkit.probe.mapping import _lookup
     fmt, conv = resolve(p["mapping"], p.get("convention"))
-    idx = np.flatnonzero(atlas.valid)
-    X = atlas.centre[idx]
+    X = atlas.centre
     S = reflection_points(p, X)
     v = X - S
     dist = np.sqrt(np.einsum("ij,ij->i", v, v))
@@ -171,17 +183,10 @@ def project_probe(p: dict, image: np.ndarray, atlas: Atlas, scene) -> ProbeView:
         g = np.clip(1 - r2, 0, 1)
     L = _lookup(image, fmt, conv, dl, "bilinear")
     L = L * np.asarray(p["scale"], np.float64) / np.asarray(p["mirror_reflectivity"], np.float64)
-    cos = np.clip(-np.einsum("ij,ij->i", d, atlas.normal[idx]), 0.0, 1.0)
+    cos = np.clip(-np.einsum("ij,ij->i", d, atlas.normal), 0.0, 1.0)
     seen &= cos > 1e-3
     wgt = np.where(seen, (cos / np.maximum(dist, 1e-6) ** 2 * g) ** WEIGHT_POWER, 0.0)
-    n = len(atlas.valid)
-
-    def full(a, fill=0.0):
-        out = np.full((n,) + a.shape[1:], fill, dtype=a.dtype)
-        out[idx] = a
-        return out
-    return ProbeView(p["name"], full(np.where(seen[:, None], L, 0.0)), full(wgt), full(seen, False),
-                     full(np.stack([x, y], axis=1)), full(dist, np.inf), full(S))
+    return ProbeView(p["name"], np.where(seen[:, None], L, 0.0), wgt, seen, np.stack([x, y], axis=1), dist, S)
 
 
 def blend(views: list[ProbeView], method: str = "weighted", exclude: list | None = None):

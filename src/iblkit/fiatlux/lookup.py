@@ -56,6 +56,8 @@ class ProxyLookup(LightLookup):
         # density per unit area of each cell (0 for unused cells)
         self.pdf_area = mi.Float(np.where(A.area > 0, pmf / np.maximum(A.area, 1e-30), 0.0).astype(np.float32))
         self.tri = mi.UInt32(A.triangle.astype(np.uint32))
+        self.row = mi.UInt32(A.row.astype(np.uint32))
+        self.col = mi.UInt32(A.col.astype(np.uint32))
         self.half = mi.Bool(A.half)
         self.select_weight = float(luminance((bake.lighting * A.area[:, None]).sum(0) * s))
         # sources hanging in the room (not on the proxy): analytic spheres, illum, sampled by cone
@@ -78,7 +80,9 @@ class ProxyLookup(LightLookup):
         i = dr.clip(dr.floor(pi.prim_uv.x * n), 0.0, n - 1.0)
         j = dr.clip(dr.floor(pi.prim_uv.y * n), 0.0, n - 1.0)
         j = dr.minimum(j, n - 1.0 - i)
-        cell = dr.gather(mi.UInt32, self.offset, prim, ok) + mi.UInt32(i * n + j)
+        iu, nu = mi.UInt32(i), mi.UInt32(n)
+        # row-by-row storage of the cells touching the triangle (iblkit.fiatlux.bake.proxy_atlas)
+        cell = dr.gather(mi.UInt32, self.offset, prim, ok) + iu * nu - (iu * (iu - 1)) // 2 + mi.UInt32(j)
         return ok, pi.t, prim, cell
 
     def _rgb(self, tex, cell, ok):
@@ -171,10 +175,9 @@ class ProxyLookup(LightLookup):
         mi, dr = self.mi, self.dr
         cell = self.dist.sample(u1, active)
         tri = dr.gather(mi.UInt32, self.tri, cell, active)
-        n = dr.maximum(dr.gather(mi.UInt32, self.res, tri, active), 1)   # inactive lanes gather 0
-        local = cell - dr.gather(mi.UInt32, self.offset, tri, active)
-        i = mi.Float(local // n)
-        j = mi.Float(local % n)
+        n = dr.gather(mi.UInt32, self.res, tri, active)
+        i = mi.Float(dr.gather(mi.UInt32, self.row, cell, active))
+        j = mi.Float(dr.gather(mi.UInt32, self.col, cell, active))
         half = dr.gather(mi.Bool, self.half, cell, active)
         fold = half & (u2.x + u2.y > 1.0)           # the lower half of a cell cut by the hypotenuse
         a = dr.select(fold, 1.0 - u2.x, u2.x)
