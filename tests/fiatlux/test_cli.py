@@ -15,6 +15,10 @@ def test_lights_sources_scene_writes_v2_lights(shared_data, tmp_path, capsys):
     assert sorted(a["type"] for a in doc["lights"]) == ["area", "area", "sphere"]
     rep = json.loads((out / "sources.json").read_text())
     assert len(rep["sources"]) == 3
+    # the bake's report: resolution, unseen cells (their points in proxy_unseen.obj), agreement
+    assert rep["bake"]["cells"] > 0 and len(rep["bake"]["agreement"]) == 1
+    pts = [ln for ln in (out / "proxy_unseen.obj").read_text().splitlines() if ln.startswith("v ")]
+    assert len(pts) == rep["bake"]["unseen_cells"]
     summary = json.loads(capsys.readouterr().out)
     assert summary["lights"] == 3
 

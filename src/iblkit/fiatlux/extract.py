@@ -1,9 +1,11 @@
 """``iblkit lights --sources --scene scene.json``: a scene's probes → positional area lights (lights.json v2).
 
 Writes, into the output folder, ``lights.json`` (version 2: world-frame area
-and sphere lights, ``illum``) and ``sources.json`` (the report: per source its
+and sphere lights, ``illum``), ``sources.json`` (the report: per source its
 probes, triangulated point and ray gap, shape, and the power balance per
-probe; per probe its regions). Everything is computed before anything is
+probe; per probe its regions; the bake's report: atlas resolution, unseen
+cells, how well overlapping probes agree) and ``proxy_unseen.obj`` (the
+unseen proxy points, a point cloud). Everything is computed before anything is
 written, so bad input leaves no output.
 """
 from __future__ import annotations
@@ -60,12 +62,27 @@ def scene_sources(scene_path, *, regions=None, illum: bool = True, **threshold):
     regs = read_probe_regions(regions, len(probes)) if regions is not None else None
     per_probe = probe_regions(probes, images, regs, **threshold)
     lights, rep = source_lights(env, per_probe, proxy, illum=illum)
+    bake = None
+    if proxy is not None:
+        from iblkit.fiatlux.bake import bake_probes
+        bake = bake_probes(env, proxy, images=images, source=sp)
     report = {"scene": str(sp.resolve()), "sources": rep,
+              "bake": None if bake is None else {k: v for k, v in bake.report.items()},
+              "unseen_points": [] if bake is None else bake.atlas.centre[bake.unseen].tolist(),
               "regions": [{"probe": p["name"], "count": len(r),
                            "pixels": [x.pixels for x in r]} for p, r in zip(probes, per_probe)],
               "max_power_balance_error": max((b["relative_error"] for s in rep for b in s["power_balance"]),
                                              default=0.0)}
     return lights, report
+
+
+def _write_points(path, points) -> Path:
+    """The proxy points no probe saw (the unseen mask, as an OBJ point cloud any 3-D viewer opens)."""
+    from iblkit.io import atomic_output
+    with atomic_output(path) as tmp:
+        tmp.write_text("# proxy texel centres no probe saw (filled from the nearest seen texel)\n"
+                       + "".join(f"v {x:.4f} {y:.4f} {z:.4f}\n" for x, y, z in points))
+    return path
 
 
 def write_scene_sources(scene_path, out_dir, **kw) -> dict:
@@ -75,6 +92,8 @@ def write_scene_sources(scene_path, out_dir, **kw) -> dict:
     lights, report = scene_sources(scene_path, **kw)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    unseen = report.pop("unseen_points")
     files = {"json": str(write_positional_lights_json(out / "lights.json", lights)),
-             "report": str(write_json(out / "sources.json", report, indent=1))}
+             "report": str(write_json(out / "sources.json", report, indent=1)),
+             "unseen": str(_write_points(out / "proxy_unseen.obj", unseen))}
     return {"files": files, "lights": len(lights), **report}
