@@ -166,12 +166,26 @@ class ProxyLookup(LightLookup):
         q = self.q_sphere
         take = u1 < q
         ds = self._sample_sphere(p, u1 / q, u2)
-        dc, pc = self._sample_cell(p, dr.clip((u1 - q) / (1.0 - q), 0.0, 0.99999994), u2, active & ~take)
+        dc, dist = self._cell_direction(p, dr.clip((u1 - q) / (1.0 - q), 0.0, 0.99999994), u2, active & ~take)
         d = dr.select(take, ds, dc)
-        # a cell sample hidden by the proxy itself is dropped (density 0), as without spheres
-        return d, dr.select(~take & (pc <= 0.0), 0.0, self.pdf(p, d, active))
+        # one proxy intersection for both strategies' densities (the mixture's, for MIS)
+        ok, t, prim, hit_cell = self._hit(p, d, active)
+        pc = self._density(d, t, prim, hit_cell, ok)
+        pdf = (1.0 - q) * pc + q * self._sphere_pdf(p, d)
+        # a cell sample hidden by another part of the proxy is dropped (density 0), as without spheres
+        hidden = ~take & (t < dist * (1.0 - 1e-4) - 1e-4)
+        return d, dr.select(hidden | (~take & (pc <= 0.0)), 0.0, pdf)
 
     def _sample_cell(self, p, u1, u2, active):
+        dr = self.dr
+        d, dist = self._cell_direction(p, u1, u2, active)
+        ok, t, prim, hit_cell = self._hit(p, d, active)
+        # the ray must reach the sampled point (not another part of the proxy first)
+        ok &= t >= dist * (1.0 - 1e-4) - 1e-4
+        return d, self._density(d, t, prim, hit_cell, ok)
+
+    def _cell_direction(self, p, u1, u2, active):
+        """A cell ∝ power, a uniform point x in it → (direction toward x, distance)."""
         mi, dr = self.mi, self.dr
         cell = self.dist.sample(u1, active)
         tri = dr.gather(mi.UInt32, self.tri, cell, active)
@@ -188,11 +202,7 @@ class ProxyLookup(LightLookup):
             + dr.gather(mi.Vector3f, self.e2, tri, active) * b2
         v = x - p
         dist = dr.norm(v)
-        d = v / dr.maximum(dist, 1e-9)
-        ok, t, prim, hit_cell = self._hit(p, d, active)
-        # the ray must reach the sampled point (not another part of the proxy first)
-        ok &= t >= dist * (1.0 - 1e-4) - 1e-4
-        return d, self._density(d, t, prim, hit_cell, ok)
+        return v / dr.maximum(dist, 1e-9), dist
 
 
 def probes_environment(env: dict, spec: dict) -> list:
@@ -205,10 +215,13 @@ def probes_environment(env: dict, spec: dict) -> list:
     pixels leave the bake the same way; sources on the proxy (windows) stay in the bake, at
     their place, sampled by power.
     """
+    given = [a for a in spec.get("area_lights", []) if a.get("illum")]
+    key = _cache_key(env, given)
+    if key in _CACHE:
+        return [_CACHE[key]]
     from iblkit.fiatlux.bake import bake_probes, load_probe_image
     from iblkit.fiatlux.proxy import read_proxy
     proxy = read_proxy(env["proxy"])
-    given = [a for a in spec.get("area_lights", []) if a.get("illum")]
     spheres = []
     images = [load_probe_image(p) for p in env["probes"]]
     if not given and len(env["probes"]) >= 2:
@@ -216,4 +229,25 @@ def probes_environment(env: dict, spec: dict) -> list:
         found, _ = source_lights(env, probe_regions(env["probes"], images), proxy)
         spheres = [a for a in found if a["shape"] == "sphere"]
     bake = bake_probes(env, proxy, exclude_lights=given or spheres, images=images)
-    return [ProxyLookup(proxy, bake, env.get("strength", 1.0), spheres=spheres)]
+    lk = ProxyLookup(proxy, bake, env.get("strength", 1.0), spheres=spheres)
+    if len(_CACHE) >= 2:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = lk
+    return [lk]
+
+
+#: the last few baked environments: a composite renders the same scene several times
+_CACHE: dict = {}
+
+
+def _cache_key(env: dict, lights: list) -> str:
+    """What the bake depends on: the files (path, size, mtime), every probe setting, the lights."""
+    import json
+    import os
+
+    def stamp(f):
+        st = os.stat(f)
+        return [str(f), st.st_size, st.st_mtime_ns]
+    probes = [{**{k: v for k, v in p.items() if k != "file"}, "file": stamp(p["file"])} for p in env["probes"]]
+    return json.dumps({"proxy": stamp(env["proxy"]), "probes": probes, "blend": env.get("blend"),
+                       "strength": env.get("strength"), "lights": lights}, sort_keys=True, default=str)
