@@ -83,15 +83,18 @@ def render_throughput(shoot: Path, scene: dict, env: dict, truth: dict, spp: int
     base["objects"] = [{**o, "mesh": str(shoot / o["mesh"])} for o in scene["objects"]]
     near = min(env["probes"], key=lambda p: np.linalg.norm(
         np.subtract(p["position"], np.mean([o["center"] for o in truth["objects"]], axis=0))))
-    out = {}
+    scenes = {}
     for tag, e in (("distant", {"file": near["file"], "mapping": near["mapping"]}),
                    ("proxy", {"probes": str(shoot / scene["environment"]["probes"]),
                               "proxy": str(shoot / scene["environment"]["proxy"])})):
-        sc = load_scene({**base, "environment": e})
-        render(sc, spp=4, seed=0)                      # compile the kernels (and bake) outside the timing
-        t = time.perf_counter()
-        r = render(sc, spp=spp, seed=1)
-        out[tag] = r.image.shape[0] * r.image.shape[1] * spp / (time.perf_counter() - t)
+        scenes[tag] = load_scene({**base, "environment": e})
+        render(scenes[tag], spp=4, seed=0)            # compile the kernels (and bake) outside the timing
+    out = {tag: 0.0 for tag in scenes}
+    for _ in range(3):                                # interleaved, best of three (shared machines)
+        for tag, sc in scenes.items():
+            t = time.perf_counter()
+            r = render(sc, spp=spp, seed=1)
+            out[tag] = max(out[tag], r.image.shape[0] * r.image.shape[1] * spp / (time.perf_counter() - t))
     return out
 
 
@@ -112,9 +115,9 @@ def main() -> None:
     from iblkit.render.schema import read_scene_file, validate_scene
     spec = validate_scene(read_scene_file(shoot / "scene.json"), shoot, shoot / "scene.json")
     env = spec["environment"]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     bake = bake_probes(env, read_proxy(env["proxy"]))
-    t_bake = time.perf_counter() - t0
+    t_bake, c_bake = time.perf_counter() - t0, time.process_time() - c0
 
     lights, rep = scene_sources(shoot / "scene.json")
     thr_render = render_throughput(shoot, scene, env, truth, a.spp)
@@ -139,8 +142,9 @@ def main() -> None:
             names = [n for n in m if n not in ("block_rmse", "blocks", "floor_albedo")]
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    print_table(f"Fiat Lux bake ({shoot.name})", ["probes", "cells", "texel (m)", "bake (s)", "unseen cells"],
+    print_table(f"Fiat Lux bake ({shoot.name})", ["probes", "cells", "texel (m)", "bake wall (s)", "bake CPU (s)", "unseen cells"],
                 [[len(env["probes"]), bake.report["cells"], bake.report["texel_size_m"], f"{t_bake:.2f}",
+                  f"{c_bake:.2f}",
                   bake.report["unseen_cells"]]])
     print_table(f"composite vs truth ({a.spp} spp): object mean / truth, block RMSE, floor albedo / truth.json",
                 ["light"] + [f"{n} mean" for n in names] + ["4×4 block RMSE", "floor albedo", "composite (s)"], rows)
