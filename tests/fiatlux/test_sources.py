@@ -122,3 +122,62 @@ def test_lights_json_v2_round_trips_into_the_scene_model(tmp_path):
     (tmp_path / "v1.json").write_text(json.dumps(bad))
     with pytest.raises(IblkitError, match="type"):
         read_lights_json(tmp_path / "v1.json")
+
+
+def test_three_probes_find_a_lamp_and_a_window(tmp_path):
+    # an analytic room (conftest box), a window on the −X wall and a lamp hanging in the room, seen by
+    # three probes with balls of 5 cm: one sphere at the lamp, one polygon on the window, all probes
+    from iblkit.fiatlux.arealights import probe_regions, source_lights
+    from iblkit.fiatlux.bake import load_probe_image
+    from iblkit.fiatlux.proxy import read_proxy
+    from iblkit.io import write_image
+    from iblkit.render.schema.light import environment
+    from tests.fiatlux.conftest import BOX_MIN, box_exit, box_triangles, write_obj
+    lamp, r, L = np.array([0.4, 1.9, -0.3]), 0.07, 300.0
+    win_z, win_y, Lw = (-0.8, 0.2), (0.9, 1.8), 6.0
+    rho = 0.05
+
+    def probe_image(c, n=256, ss=3):
+        img = np.zeros((n, n, 3))
+        for a in range(ss):
+            for b in range(ss):
+                u, v = np.meshgrid((np.arange(n) + (a + 0.5) / ss) * 2 / n - 1,
+                                   1 - (np.arange(n) + (b + 0.5) / ss) * 2 / n)
+                r2 = u * u + v * v
+                ok = r2 < 1
+                s = np.sqrt(np.clip(1 - r2, 0, 1))
+                D = np.stack([2 * u * s, 2 * v * s, 1 - 2 * r2], -1)[ok]
+                O = c + rho * np.stack([u, v, s], -1)[ok]          # the ray leaves the ball's surface
+                X = box_exit(O, D)
+                val = np.full(len(D), 0.05)
+                wall = (np.abs(X[:, 0] - BOX_MIN[0]) < 1e-9) & (X[:, 2] > win_z[0]) & (X[:, 2] < win_z[1]) \
+                    & (X[:, 1] > win_y[0]) & (X[:, 1] < win_y[1])
+                val[wall] = Lw
+                oc = O - lamp
+                bb = np.einsum("ij,ij->i", D, oc)
+                disc = bb * bb - (np.einsum("ij,ij->i", oc, oc) - r * r)
+                val[(disc > 0) & (-bb - np.sqrt(np.maximum(disc, 0)) > 0)] = L
+                img[ok] += val[:, None]
+        return img / (ss * ss)
+    obj = write_obj(tmp_path / "room.obj", box_triangles())
+    probes = []
+    for k, c in enumerate([[-1.0, 1.0, 0.6], [1.1, 1.1, -0.5], [0.2, 0.8, 0.9]]):
+        f = write_image(tmp_path / f"p{k}.exr", probe_image(np.array(c)).astype(np.float32))
+        probes.append({"file": str(f), "position": c, "ball_radius_m": rho})
+    env = environment({"probes": probes, "proxy": str(obj)}, None, "s")
+    images = [load_probe_image(p) for p in env["probes"]]
+    lights, rep = source_lights(env, probe_regions(env["probes"], images), read_proxy(obj))
+    spheres = [a for a in lights if a["shape"] == "sphere"]
+    polys = [a for a in lights if a["shape"] == "polygon"]
+    assert len(spheres) == 1 and len(polys) == 1
+    assert np.linalg.norm(np.subtract(spheres[0]["center"], lamp)) < 0.02
+    assert len(rep[[a["shape"] for a in lights].index("sphere")]["probes"]) == 3
+    P = np.asarray(polys[0]["polygon"])
+    np.testing.assert_allclose(P[:, 0], BOX_MIN[0] + 0.002, atol=1e-3)        # 2 mm in front of the wall
+    np.testing.assert_allclose([P[:, 2].min(), P[:, 2].max()], win_z, atol=0.04)
+    np.testing.assert_allclose([P[:, 1].min(), P[:, 1].max()], win_y, atol=0.04)
+    np.testing.assert_allclose(polys[0]["radiance"], Lw, rtol=0.05)
+    # the lamp's power from each probe within a few % of the truth
+    for c in env["probes"]:
+        got = spheres[0]["radiance"][0] * sphere_solid_angle(spheres[0]["center"], spheres[0]["radius"], c["position"])
+        assert got == pytest.approx(L * sphere_solid_angle(lamp, r, c["position"]), rel=0.05)
