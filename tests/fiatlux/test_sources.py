@@ -177,7 +177,42 @@ def test_three_probes_find_a_lamp_and_a_window(tmp_path):
     np.testing.assert_allclose([P[:, 2].min(), P[:, 2].max()], win_z, atol=0.04)
     np.testing.assert_allclose([P[:, 1].min(), P[:, 1].max()], win_y, atol=0.04)
     np.testing.assert_allclose(polys[0]["radiance"], Lw, rtol=0.05)
+    # without a proxy every source seen by two or more probes is triangulated into a sphere
+    free, _ = source_lights(env, probe_regions(env["probes"], images), None)
+    assert [a["shape"] for a in free] == ["sphere", "sphere"]
+    assert min(np.linalg.norm(np.subtract(a["center"], lamp)) for a in free) < 0.02
+    centre_w = np.array([BOX_MIN[0], np.mean(win_y), np.mean(win_z)])
+    # (a planar window's power centroid seen obliquely triangulates only roughly)
+    assert min(np.linalg.norm(np.subtract(a["center"], centre_w)) for a in free) < 0.25
     # the lamp's power from each probe within a few % of the truth
     for c in env["probes"]:
         got = spheres[0]["radiance"][0] * sphere_solid_angle(spheres[0]["center"], spheres[0]["radius"], c["position"])
         assert got == pytest.approx(L * sphere_solid_angle(lamp, r, c["position"]), rel=0.05)
+
+
+def test_user_outlines_become_area_lights(dev_sources, tmp_path):
+    # the user outlines each window and the lamp in both probes (boxes around the detected regions):
+    # the same lights come out, the windows as polygons on the walls, the lamp as a sphere
+    from scipy import ndimage
+    from iblkit.fiatlux.arealights import probe_regions
+    from iblkit.fiatlux.bake import load_probe_image
+    from iblkit.fiatlux.extract import scene_sources
+    from iblkit.render.schema import read_scene_file, validate_scene
+    d, truth, lights, _ = dev_sources
+    spec = validate_scene(read_scene_file(d / "scene.json"), d, d / "scene.json")
+    probes = spec["environment"]["probes"]
+    regions = []
+    for k, p in enumerate(probes):
+        for r in probe_regions([p], [load_probe_image(p)])[0]:
+            sl = ndimage.find_objects(r.mask.astype(int))[0]
+            if (sl[0].stop - sl[0].start) * (sl[1].stop - sl[1].start) > 4 * r.mask.sum():
+                continue        # a crescent along the ball's rim: no box outlines it
+            y0, y1 = max(sl[0].start - 1.5, -0.5), min(sl[0].stop + 0.5, 255.5)
+            x0, x1 = max(sl[1].start - 1.5, -0.5), min(sl[1].stop + 0.5, 255.5)
+            regions.append({"probe": k, "polygon": [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]})
+    f = tmp_path / "regions.json"
+    f.write_text(json.dumps({"regions": regions}))
+    got, _ = scene_sources(d / "scene.json", regions=f)
+    assert sorted(a["shape"] for a in got) == ["polygon", "polygon", "sphere"]
+    s = next(a for a in got if a["shape"] == "sphere")
+    assert np.linalg.norm(np.subtract(s["center"], truth["lamp"]["center"])) < 0.02
