@@ -85,7 +85,11 @@ def source_lights(env: dict, per_probe, proxy=None, *, illum: bool = True):
         from iblkit.fiatlux.raycast import proxy_scene
         scene = proxy_scene(proxy)
     lights, report = [], []
-    for si, grp in enumerate(match_sources(per_probe, probes)):
+    work = list(match_sources(per_probe, probes))
+    si = -1
+    while work:
+        grp = work.pop(0)
+        si += 1
         P = np.array([r.power for r in grp])
         centres = [np.asarray(probes[r.probe]["position"], float) for r in grp]
         entry = {"name": f"source_{si}", "probes": [probes[r.probe]["name"] for r in grp]}
@@ -125,7 +129,14 @@ def source_lights(env: dict, per_probe, proxy=None, *, illum: bool = True):
             d = np.array([np.linalg.norm(X - c) for c in centres])
             sa = np.array([r.solid_angle for r in grp])
             alpha = np.arccos(np.clip(1 - sa / (2 * np.pi), -1, 1))
-            radius = float(np.mean(d * np.sin(alpha)))
+            radii = d * np.sin(alpha)
+            if radii.max() > 1.5 * radii.min() and len(grp) >= 2:
+                # the probes measure different sizes: not one compact source (two windows whose rays
+                # happened to cross); each region stays a source of its own probe
+                work = [[r] for r in grp] + work
+                si -= 1
+                continue
+            radius = float(np.mean(radii))
             om = np.array([sphere_solid_angle(X, radius, c) for c in centres])
             light = {"name": entry["name"], "shape": "sphere", "center": X.tolist(), "radius": radius}
         L = P.sum(0) / om.sum()
