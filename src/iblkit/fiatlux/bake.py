@@ -332,7 +332,9 @@ def bake_probes(env: dict, proxy: Proxy, *, texel_size: float = TEXEL_SIZE_M, so
     bad = [a for a in agree if a["median_abs_log_ratio"] > MAX_DISAGREEMENT]
     if bad:
         a = bad[0]
-        raise IblkitError(f"probes {a['probes'][0]} and {a['probes'][1]} disagree on the proxy (median "
+        files = {p["name"]: p["file"] for p in probes}
+        raise IblkitError(f"probes {a['probes'][0]} ({files[a['probes'][0]]}) and {a['probes'][1]} "
+                          f"({files[a['probes'][1]]}) disagree on the proxy (median "
                           f"|log ratio| {a['median_abs_log_ratio']:.2f} over {a['area_m2']:.1f} m²): their positions "
                           "contradict what they see", path=source,
                           hint="check each probe's position and rotation, and the proxy's placement")
