@@ -60,6 +60,7 @@ class ProxyLookup(LightLookup):
         self.col = mi.UInt32(A.col.astype(np.uint32))
         self.half = mi.Bool(A.half)
         self.select_weight = float(luminance((bake.lighting * A.area[:, None]).sum(0) * s))
+        self._memo = None
         # sources hanging in the room (not on the proxy): analytic spheres, illum, sampled by cone
         self.spheres = [(tuple(float(x) for x in a["center"]), float(a["radius"]),
                          tuple(float(x) * s for x in a["radiance"])) for a in (spheres or [])]
@@ -71,6 +72,20 @@ class ProxyLookup(LightLookup):
             self.sphere_sel = (pw / pw.sum()).tolist()
 
     # -- helpers (Dr.Jit) ------------------------------------------------------------------------
+    def _hit_memo(self, p, d, active, from_sample=False):
+        """:meth:`_hit`, reusing the last one for the very same (p, d) arrays: the integrator asks
+        ``eval`` and ``pdf`` of one escaped ray, and ``eval`` of the direction ``sample`` returned.
+
+        Reuse needs the same mask object too, except for a direction ``sample`` produced (its
+        inactive lanes hold no direction, so no caller can use them)."""
+        m = self._memo
+        if m is not None and m[0] is p and m[1] is d and (m[2] is active or m[3]):
+            ok, t, prim, cell = m[4]
+            return ok & active, t, prim, cell
+        hit = self._hit(p, d, active)
+        self._memo = (p, d, active, from_sample, hit)
+        return hit
+
     def _hit(self, p, d, active):
         mi, dr = self.mi, self.dr
         pi = self.scene.ray_intersect_preliminary(mi.Ray3f(p, d), coherent=False, active=active)
@@ -100,7 +115,7 @@ class ProxyLookup(LightLookup):
     # -- the interface ---------------------------------------------------------------------------
     def eval(self, p, d, camera_ray, active):
         mi, dr = self.mi, self.dr
-        ok, t, _, cell = self._hit(p, d, active)
+        ok, t, _, cell = self._hit_memo(p, d, active)
         L = dr.select(camera_ray, self._rgb(self.cam, cell, ok), self._rgb(self.light, cell, ok))
         t_best = dr.select(ok, t, dr.inf)
         for c, r, Ls in self.spheres:
@@ -111,7 +126,7 @@ class ProxyLookup(LightLookup):
         return L
 
     def pdf(self, p, d, active):
-        ok, t, prim, cell = self._hit(p, d, active)
+        ok, t, prim, cell = self._hit_memo(p, d, active)
         pc = self._density(d, t, prim, cell, ok)
         if not self.spheres:
             return pc
@@ -169,7 +184,7 @@ class ProxyLookup(LightLookup):
         dc, dist = self._cell_direction(p, dr.clip((u1 - q) / (1.0 - q), 0.0, 0.99999994), u2, active & ~take)
         d = dr.select(take, ds, dc)
         # one proxy intersection for both strategies' densities (the mixture's, for MIS)
-        ok, t, prim, hit_cell = self._hit(p, d, active)
+        ok, t, prim, hit_cell = self._hit_memo(p, d, active, from_sample=True)
         pc = self._density(d, t, prim, hit_cell, ok)
         pdf = (1.0 - q) * pc + q * self._sphere_pdf(p, d)
         # a cell sample hidden by another part of the proxy is dropped (density 0), as without spheres
@@ -179,7 +194,7 @@ class ProxyLookup(LightLookup):
     def _sample_cell(self, p, u1, u2, active):
         dr = self.dr
         d, dist = self._cell_direction(p, u1, u2, active)
-        ok, t, prim, hit_cell = self._hit(p, d, active)
+        ok, t, prim, hit_cell = self._hit_memo(p, d, active, from_sample=True)
         # the ray must reach the sampled point (not another part of the proxy first)
         ok &= t >= dist * (1.0 - 1e-4) - 1e-4
         return d, self._density(d, t, prim, hit_cell, ok)
