@@ -1,7 +1,6 @@
 """``iblkit lights --sources --scene``: files written, bad input refused with no output."""
 import json
 
-import pytest
 
 from iblkit.cli import main
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from tests.fiatlux.conftest import BOX_MAX, BOX_MIN, box_exit, box_triangles, mirrorball_probe, write_obj
+from tests.fiatlux.conftest import BOX_MAX, BOX_MIN, box_triangles, mirrorball_probe, write_obj
 
 
 def _scene(tmp_path, probes, obj, *, aovs=False):
@@ -61,7 +61,6 @@ def test_hanging_lamp_found_from_two_probes_lights_a_card(tmp_path):
     # a dark room (walls 0.01) with a lamp hanging below the ceiling, seen by two probes: the environment
     # finds it (triangulated off the proxy), lights the card with E = π L sin²α (+ the walls), and does
     # not count it twice (its smear on the ceiling leaves the bake)
-    from tests.fiatlux.conftest import box_exit
     L, r, centre = 200.0, 0.1, np.array([0.0, 2.0, 0.0])
 
     def room(o):

@@ -174,7 +174,7 @@ class ProxyLookup(LightLookup):
         return dr.normalize(mi.Frame3f(axis).to_world(mi.Vector3f(sin_t * cp, sin_t * sp, 1.0 - x)))
 
     def sample(self, p, u1, u2, active):
-        mi, dr = self.mi, self.dr
+        dr = self.dr
         if not self.spheres:
             d, pdf = self._sample_cell(p, u1, u2, active)
             return d, pdf
@@ -192,7 +192,6 @@ class ProxyLookup(LightLookup):
         return d, dr.select(hidden | (~take & (pc <= 0.0)), 0.0, pdf)
 
     def _sample_cell(self, p, u1, u2, active):
-        dr = self.dr
         d, dist = self._cell_direction(p, u1, u2, active)
         ok, t, prim, hit_cell = self._hit_memo(p, d, active, from_sample=True)
         # the ray must reach the sampled point (not another part of the proxy first)

@@ -37,7 +37,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from iblkit.errors import IblkitError
 
 _Y = np.array([0.2126, 0.7152, 0.0722])
 #: candidate source pixels: above this many times the probe's mean luminance
