@@ -225,7 +225,12 @@ def _stream_frames(infos, sat, black, tables, float_fn, log_domain, offsets, des
                               hint="remove this frame, or give the right level with --saturation")
         del px
     _frame_order_check(infos, means)
-    out, never, n_empty = _finish(num, den, log_domain, infos[i_short].path)
+    never, n_empty = _finish(num, den, log_domain, infos[i_short].path)
+    del den                                     # before the interleaved copy: peak stays < 4 images
+    out = np.empty((H, W, C), np.float32)
+    for c in range(C):
+        out[:, :, c] = num[c]
+    del num
     return out, never, sat_codes, {"pixels_without_data": n_empty}
 
 
@@ -243,9 +248,8 @@ def _saturation_codes(px, fi, sat, black, C) -> np.ndarray:
 
 
 def _finish(num, den, log_domain: bool, shortest_path):
-    """X = Σ w·x / Σ w in place, channel by channel; Σ w < _NEVER marks the never-recorded samples.
-
-    Returns (radiance (H, W, C) float32, never-recorded mask (H, W), samples without any estimate).
+    """X = Σ w·x / Σ w in place in *num* (planar), channel by channel; Σ w < _NEVER marks the
+    never-recorded samples. Returns (never-recorded mask (H, W), samples without any estimate).
     """
     C, H, W = num.shape
     never = np.zeros((H, W), bool)
@@ -267,7 +271,4 @@ def _finish(num, den, log_domain: bool, shortest_path):
     if never.all():
         raise IblkitError("every pixel is saturated in every frame: nothing was recorded",
                           path=shortest_path, hint="add shorter exposures or check --saturation")
-    out = np.empty((H, W, C), np.float32)
-    for c in range(C):
-        out[:, :, c] = num[c]
-    return out, never, n_empty
+    return never, n_empty

@@ -67,12 +67,13 @@ def scene_from_dict(d: dict, *, base, plate_path=None, lighting: Lighting | None
     from iblkit.render.schema import validate_scene
     base = Path(base)
     raw = dict(d)
+    # paths given here are the caller's (the CLI's: relative to the working folder), not the scene's
     if plate_path is not None:
-        raw["plate"] = str(plate_path)
+        raw["plate"] = str(Path(plate_path).resolve())
     if points is not None:
-        raw["camera_points"] = str(points)
+        raw["camera_points"] = str(Path(points).resolve())
     if vanishing is not None:
-        raw["camera_vanishing"] = str(vanishing)
+        raw["camera_vanishing"] = str(Path(vanishing).resolve())
         raw.pop("camera_points", None)
     spec = validate_scene(raw, base, source)
     comp = spec["composite"]
