@@ -95,6 +95,11 @@ def run_demo(out: str | Path, *, shoot: str | Path | None = None, spp: int | Non
             (", ".join(sorted(Path(v).name for v in files.values())) if files else "composite.exr, composite.png"))
     else:
         say("composite: skipped (the shoot has no plate.exr / scene.json)")
+    from iblkit.io import write_json
+    from iblkit.report import write_report
+    write_json(out / "demo.json", summary)  # the run's record: the report finds the shoot folder through it
+    summary["report"] = str(write_report(out))
+    say(f"report: {_rel(Path(summary['report']))} (open it in a browser)")
     summary["seconds"] = round(time.perf_counter() - t0, 2)
     say(f"done in {summary['seconds']} s; pictures in {_rel(out)}/")
     return summary

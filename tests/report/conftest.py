@@ -1,0 +1,66 @@
+"""A small demo run (synthetic shoot → assemble → sun → composite, plus lights) and a headless Chromium.
+
+The browser is Debian's ``chromium`` with ``chromium-driver``, driven by
+Selenium; it never downloads anything. In CI (env CI set) a missing browser
+is a failure, not a skip.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory) -> Path:
+    from iblkit.demo.pipeline import run_demo
+    from iblkit.demo.synthetic import make_local_scene, make_shoot
+    from iblkit.lights import export_lights, extract_lights, load_latlong
+    root = tmp_path_factory.mktemp("report")
+    shoot = make_shoot(root / "shoot_in", probe_size=128, gray_size=64, seed=3)
+    make_local_scene(shoot, width=96, height=54, spp=16, seed=3)
+    out = root / "run"
+    summary = run_demo(out, shoot=shoot, spp=16, seed=3, say=lambda s: None)
+    pr = load_latlong(out / "probe_latlong.exr")
+    ex = extract_lights(pr.radiance, method="median-cut", count=8)
+    export_lights(out / "lights", ex.lights, source_image=out / "probe_latlong.exr")
+    from iblkit.report import write_report
+    write_report(out)  # again, now with the lights
+    out.joinpath("summary.txt").write_text(summary["report"])
+    return out
+
+
+def _browser_paths():
+    chrome = next((p for p in (shutil.which("chromium"), shutil.which("chromium-browser"),
+                               "/usr/bin/chromium") if p and Path(p).is_file()), None)
+    driver = next((p for p in (shutil.which("chromedriver"), "/usr/bin/chromedriver",
+                               "/usr/lib/chromium/chromedriver") if p and Path(p).is_file()), None)
+    return chrome, driver
+
+
+@pytest.fixture(scope="session")
+def browser():
+    chrome, driver = _browser_paths()
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.options import Options
+        from selenium.webdriver.chrome.service import Service
+    except ImportError:
+        chrome = None
+    if chrome is None or driver is None:
+        msg = ("headless Chromium for the report tests not found: apt-get install chromium chromium-driver, "
+               "pip install selenium")
+        if os.environ.get("CI"):
+            pytest.fail(msg)
+        pytest.skip(msg)
+    opts = Options()
+    opts.binary_location = chrome
+    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+              "--window-size=1400,1000", "--force-device-scale-factor=1"):
+        opts.add_argument(a)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    drv = webdriver.Chrome(service=Service(driver), options=opts)
+    yield drv
+    drv.quit()
