@@ -1,0 +1,115 @@
+"""Batches on a real LocalCluster of 2 process workers: a turntable, a worker killed mid-batch, resuming."""
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+
+
+from iblkit.batch import run_batch
+
+
+def _jobs(tmp_path, scene, extra=""):
+    p = tmp_path / "jobs.toml"
+    p.write_text(f"""
+[[jobs]]
+name = "turntable"
+render = "{scene}"
+frames = 4
+turntable = {{ center = [0, 0.3, 0] }}
+out = "frames/frame_{{frame:04d}}.exr"
+spp = 4
+seed = 3
+{extra}
+""")
+    return p
+
+
+def _kill_a_busy_worker(client, stop: threading.Event, killed: dict):
+    """SIGKILL the process of the first worker seen running a turntable frame (its nanny restarts it)."""
+    while not stop.is_set():
+        busy = {w: ks for w, ks in client.processing().items() if any("turntable" in str(k) for k in ks)}
+        if busy:
+            addr = next(iter(busy))
+            pid = client.run(os.getpid, workers=[addr])[addr]
+            killed.update(worker=addr, keys=[str(k) for k in busy[addr]])
+            os.kill(pid, signal.SIGKILL)
+            return
+        time.sleep(0.05)
+
+
+def test_turntable_survives_a_killed_worker_and_resumes(tmp_path, tiny_scene, cluster_client):
+    from iblkit.io import read_image
+    from iblkit.batch.tasks import run_render
+    jobs = _jobs(tmp_path, tiny_scene)
+    stop, killed = threading.Event(), {}
+    killer = threading.Thread(target=_kill_a_busy_worker, args=(cluster_client, stop, killed))
+    killer.start()
+    try:
+        res = run_batch(jobs, client=cluster_client, threads=1)
+    finally:
+        stop.set()
+        killer.join()
+    assert killed, "no worker was seen running a frame"
+    assert res.failed == [] and res.counts() == {"done": 4}, res.tasks
+    frames = sorted((tmp_path / "frames").iterdir())
+    assert [f.name for f in frames] == [f"frame_{k:04d}.exr" for k in range(4)]  # no temporaries, no partials
+    imgs = [read_image(f) for f in frames]
+    assert all(i.shape == (18, 32, 3) and np.isfinite(i).all() and i.mean() > 0 for i in imgs)
+    assert np.abs(imgs[0] - imgs[1]).mean() > 0.01 * imgs[0].mean()  # the camera turned
+    # the frame whose worker was killed, re-rendered here: identical (fixed seeds are deterministic)
+    k = int(killed["keys"][0].split("turntable[")[1].split("]")[0])
+    from iblkit.batch import load_jobs
+    task = next(t for t in load_jobs(jobs)[0] if t.key == f"turntable[{k}]")
+    run_render(task.args, str(tmp_path / "again.exr"), threads=1)
+    np.testing.assert_array_equal(read_image(tmp_path / "again.exr"), imgs[k])
+    # a second run of the same batch does nothing
+    mtimes = [f.stat().st_mtime_ns for f in frames]
+    again = run_batch(jobs, client=cluster_client)
+    assert again.counts() == {"skipped": 4}
+    assert [f.stat().st_mtime_ns for f in frames] == mtimes
+    # a newer input makes the frames stale again
+    os.utime(tiny_scene, None)
+    from iblkit.batch import up_to_date
+    assert not any(up_to_date(t) for t in load_jobs(jobs)[0])
+    os.utime(tiny_scene, (time.time() - 3600, time.time() - 3600))
+
+
+def test_failures_are_retried_and_reported(tmp_path, tiny_scene, cluster_client):
+    jobs = tmp_path / "jobs.toml"
+    jobs.write_text(f"""
+retries = 1
+[[jobs]]
+name = "broken"
+command = "report {tmp_path / 'nowhere'}"
+outputs = ["never.html"]
+
+[[jobs]]
+name = "still"
+render = "{tiny_scene}"
+out = "still.exr"
+spp = 4
+chunks = 2
+""")
+    res = run_batch(jobs, client=cluster_client, threads=1)
+    assert res.failed == ["broken"]
+    assert "not a folder" in res.tasks["broken"]["error"]
+    assert res.tasks["still"]["status"] == "done" and (tmp_path / "still.exr").is_file()
+    assert not list(tmp_path.glob("still.chunk*"))  # the chunks were merged and removed
+    from iblkit.io import read_header
+    assert read_header(tmp_path / "still.exr").metadata.get("iblkit:spp") == "4"
+
+
+def test_cli_batch(tmp_path, tiny_scene, capsys):
+    from iblkit.cli import main
+    jobs = _jobs(tmp_path, tiny_scene).read_text().replace("frames = 4", "frames = 2")
+    (tmp_path / "j.toml").write_text(jobs)
+    assert main(["batch", str(tmp_path / "j.toml"), "--threads", "1", "--json"]) == 0
+    import json
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["counts"] == {"done": 2}
+    assert main(["batch", str(tmp_path / "missing.toml")]) == 2
+    assert "jobs file not found" in capsys.readouterr().err
+
+
