@@ -97,8 +97,19 @@ chunks = 2
     assert "not a folder" in res.tasks["broken"]["error"]
     assert res.tasks["still"]["status"] == "done" and (tmp_path / "still.exr").is_file()
     assert not list(tmp_path.glob("still.chunk*"))  # the chunks were merged and removed
-    from iblkit.io import read_header
+    from iblkit.io import read_header, read_image
     assert read_header(tmp_path / "still.exr").metadata.get("iblkit:spp") == "4"
+    # the merge is the mean of the chunks, each a render with its own seed: redo both here
+    from iblkit.batch import load_jobs
+    from iblkit.batch.tasks import run_render
+    chunks = [t for t in load_jobs(jobs)[0] if t.key.startswith("still.chunk")]
+    assert len({t.args["seed"] for t in chunks}) == 2
+    imgs = []
+    for i, t in enumerate(chunks):
+        run_render(t.args, str(tmp_path / f"c{i}.exr"), threads=1)
+        imgs.append(read_image(tmp_path / f"c{i}.exr").astype(np.float64) * t.args["spp"])
+    assert np.abs(imgs[0] - imgs[1]).mean() > 0  # distinct seeds, distinct samples
+    np.testing.assert_array_equal(read_image(tmp_path / "still.exr"), (sum(imgs) / 4).astype(np.float32))
 
 
 def test_cli_batch(tmp_path, tiny_scene, capsys):

@@ -43,7 +43,7 @@ def test_merge_is_the_mean_over_all_samples(tmp_path):
     for i, n in enumerate(parts):
         paths.append(str(write_image(tmp_path / f"c{i}.exr", samples[s:s + n].mean(0))))
         s += n
-    np.testing.assert_allclose(merge_chunks(paths, parts, None), samples.mean(0), rtol=1e-6)
+    np.testing.assert_allclose(merge_chunks(paths, parts), samples.mean(0), rtol=1e-6)
 
 
 def test_jobs_file_errors(tmp_path, tiny_scene):

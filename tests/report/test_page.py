@@ -71,3 +71,20 @@ def test_cli_report_errors(tmp_path, capsys):
     assert "no stage outputs" in capsys.readouterr().err
     assert main(["report", str(tmp_path), "--out", str(tmp_path / "r.pdf")]) == 2
     assert ".html" in capsys.readouterr().err
+
+
+def test_capture_only_folder_with_a_response(tmp_path):
+    from iblkit.capture import linear_response, save_response
+    from iblkit.io import write_image
+    from iblkit.report import build_report
+    rng = np.random.default_rng(2)
+    probe = np.exp2(rng.uniform(-4, 12, (32, 32, 3))).astype(np.float32)
+    write_image(tmp_path / "probe.exr", probe)
+    save_response(tmp_path / "camera_response.json", linear_response(255))
+    f = discover(tmp_path)
+    assert f.stages == ["capture"] and f.responses == [tmp_path / "camera_response.json"]
+    html = build_report(tmp_path)
+    assert "recovered response curves" in html and 'id="sun"' not in html and 'id="composite"' not in html
+    # the dynamic range of the probe, in stops, as the page states it
+    lum = probe @ np.array([0.2126, 0.7152, 0.0722])
+    assert f"{np.log2(lum.max() / lum.min()):.5g}" in html

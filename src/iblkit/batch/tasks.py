@@ -55,7 +55,7 @@ def run_render(args: dict, out: str, threads: int | None = None) -> dict:
     return {"worker": _worker_name(), "seconds": time.perf_counter() - t0, "spp": res.spp}
 
 
-def merge_chunks(chunks: list[str], spp: list[int], out: str) -> np.ndarray:
+def merge_chunks(chunks: list[str], spp: list[int]) -> np.ndarray:
     """The spp-weighted mean of chunk renders: exactly the mean over all their samples (box-filtered pixels)."""
     from iblkit.io import read_image
     acc = None
@@ -68,7 +68,12 @@ def merge_chunks(chunks: list[str], spp: list[int], out: str) -> np.ndarray:
 def run_merge(args: dict, out: str, threads: int | None = None) -> dict:
     from iblkit.io import write_image
     t0 = time.perf_counter()
-    img = merge_chunks(args["chunks"], args["spp"], out)
+    if Path(out).is_file() and not all(Path(c).is_file() for c in args["chunks"]):
+        # a merge killed after writing its output, while removing the chunks: it is done
+        for c in args["chunks"]:
+            Path(c).unlink(missing_ok=True)
+        return {"worker": _worker_name(), "seconds": time.perf_counter() - t0}
+    img = merge_chunks(args["chunks"], args["spp"])
     write_image(out, img, metadata={"iblkit:spp": str(sum(args["spp"])), "iblkit:chunks": str(len(args["spp"]))})
     for c in args["chunks"]:  # the chunks were intermediates: the merged render replaces them
         Path(c).unlink(missing_ok=True)
