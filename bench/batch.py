@@ -10,8 +10,10 @@
    frames per second for a sequence (frames are independent; the per-job overhead above
    is the cost).
 3. spp chunks: 4 chunks of S/4 spp (distinct seeds) merged by the batch against one render
-   of S spp, both as RMSE against a 16·S-spp reference. Expect a ratio ≈ 1 (the same number of
-   independent samples).
+   of S spp, both as RMSE against a 16·S-spp reference. Expect a ratio ≈ 1 when each chunk holds
+   at least one of the renderer's passes (``render.pass_spp``, 16): the passes of one render
+   already take independent seeds. Smaller chunks lose the multijitter sampler's stratification
+   (a 4 × 4-spp merge measured 1.5× the RMSE of one 16-spp render).
 
 Run: ``python bench/batch.py [--quick]``. Prints tables.
 """
@@ -158,7 +160,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer jobs and smaller renders")
     a = ap.parse_args(argv)
-    n_jobs, frames, size, spp = (10, 4, (96, 54), 16) if a.quick else (40, 8, (160, 90), 64)
+    n_jobs, frames, size, spp = (10, 4, (96, 54), 64) if a.quick else (40, 8, (160, 90), 64)
     with tempfile.TemporaryDirectory() as td:
         root = Path(td)
         print_table("per-job overhead (warm 1-worker LocalCluster vs direct calls in one process)",

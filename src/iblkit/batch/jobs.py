@@ -21,6 +21,10 @@
     seed = 0
     chunks = 1                        # spp chunks per frame (distinct seeds), merged by their mean
 
+A render's passes (``render.pass_spp``, default 16 spp) already take independent seeds, so
+chunks of at least that many samples merge into a render as good as one of the same total spp;
+smaller chunks lose the multijitter sampler's stratification (measured by bench/batch.py).
+
 Relative paths are relative to the jobs file's folder.
 """
 from __future__ import annotations

@@ -94,7 +94,7 @@ def export_usd(run_dir, out, *, rotation=None, lights=None) -> dict:
     Returns a summary: files, the rigs and their prims, counts and warnings.
     """
     try:
-        from pxr import Gf, Sdf, Usd, UsdGeom, UsdRender
+        from pxr import UsdGeom
     except ImportError:
         raise IblkitError("OpenUSD's Python module (pxr) is not installed", path=out,
                           hint="pip install usd-core") from None
@@ -120,17 +120,7 @@ def export_usd(run_dir, out, *, rotation=None, lights=None) -> dict:
                           hint="run iblkit demo, iblkit sun or iblkit lights into this folder first")
     out.parent.mkdir(parents=True, exist_ok=True)
     summary: dict = {"usd": str(out), "textures": [], "rigs": {}, "warnings": []}
-    stage = Usd.Stage.CreateInMemory(out.name)
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    world = UsdGeom.Xform.Define(stage, "/World")
-    stage.SetDefaultPrim(world.GetPrim())
-    layer = stage.GetRootLayer()
-    layer.documentation = "iblkit export of " + str(found.root) + ". " + UNITS_NOTE
-    layer.customLayerData = {"iblkit": {"units": "probe linear units (no photometric conversion)",
-                                        "metersPerUnit": 1.0, "upAxis": "Y", "frame": "right-handed, +Y up",
-                                        "dome_convention": "OpenEXR ImfEnvmap lat-long", "source": str(found.root),
-                                        "probe_to_world": Gf.Matrix3d(R.T.tolist())}}
+    stage = _new_stage(out, found, R)
 
     def texture(tag: str, src: Path) -> str:
         dst = out.with_name(f"{out.stem}_{tag}.exr")
@@ -138,49 +128,72 @@ def export_usd(run_dir, out, *, rotation=None, lights=None) -> dict:
         summary["textures"].append(str(dst))
         return "./" + dst.name
 
-    lights_prim = UsdGeom.Scope.Define(stage, "/World/Lights").GetPrim()
-    vset = lights_prim.GetVariantSets().AddVariantSet("lighting")
     rigs = []
     if sun is not None or env_src is not None:
         rigs.append(("sun_and_dome" if sun is not None else "dome", None))
     for p in light_files:
         rigs.append((_prim_name(p.parent.name if p.name == "lights.json" else p.stem), p))
+    vset = UsdGeom.Scope.Define(stage, "/World/Lights").GetPrim().GetVariantSets().AddVariantSet("lighting")
     for name, path in rigs:
         vset.AddVariant(name)
         vset.SetVariantSelection(name)
-        prims = []
         with vset.GetVariantEditContext():
-            if path is None:
-                if sun is not None:
-                    d = np.asarray(sun["direction"], np.float64)
-                    d = d if sun.get("frame") == "world" else R @ d
-                    L.distant_light(stage, "/World/Lights/Sun", d, float(sun["diameter_deg"]), sun["radiance"],
-                                    "the sun of sun.json: intensity × color = its radiance")
-                    prims.append("/World/Lights/Sun")
-                if env_src is not None:
-                    L.dome_light(stage, "/World/Lights/Environment", texture("environment", env_src), R,
-                                 f"{env_src.name}: the environment" + (" without the sun" if sun else ""))
-                    prims.append("/World/Lights/Environment")
-            else:
-                prims += _lights_rig(stage, path, R, name, texture)
-        summary["rigs"][name] = prims
-    if rigs:
-        vset.SetVariantSelection(rigs[0][0])
+            summary["rigs"][name] = (_sun_rig(stage, sun, env_src, R, texture) if path is None
+                                     else _lights_rig(stage, path, R, name, texture))
+    vset.SetVariantSelection(rigs[0][0])
     if scene is not None:
         summary.update(_scene_prims(stage, scene, found, out, summary))
     cam = (comp or {}).get("camera") or (scene or {}).get("camera")
     if cam and cam.get("vfov_deg") is not None:
-        G.plate_camera(stage, "/World/PlateCamera", cam)
-        rs = UsdRender.Settings.Define(stage, "/Render/Settings")
-        rs.CreateResolutionAttr(Gf.Vec2i(int(cam["width"]), int(cam["height"])))
-        rs.CreatePixelAspectRatioAttr(1.0)
-        rs.CreateCameraRel().SetTargets([Sdf.Path("/World/PlateCamera")])
-        summary["camera"] = "/World/PlateCamera"
+        summary["camera"] = _camera(stage, cam)
     summary["not_exported"] = "incident light fields and Fiat Lux proxies: no stage writes them yet"
     with atomic_output(out) as tmp:
-        if not layer.Export(str(tmp)):
+        if not stage.GetRootLayer().Export(str(tmp)):
             raise IblkitError("USD could not write the file", path=out)
     return summary
+
+
+def _new_stage(out: Path, found, R: np.ndarray):
+    """An in-memory stage with /World as default prim; units, frames and conventions in its metadata."""
+    from pxr import Gf, Usd, UsdGeom
+    stage = Usd.Stage.CreateInMemory(out.name)
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
+    layer = stage.GetRootLayer()
+    layer.documentation = "iblkit export of " + str(found.root) + ". " + UNITS_NOTE
+    layer.customLayerData = {"iblkit": {"units": "probe linear units (no photometric conversion)",
+                                        "metersPerUnit": 1.0, "upAxis": "Y", "frame": "right-handed, +Y up",
+                                        "dome_convention": "OpenEXR ImfEnvmap lat-long", "source": str(found.root),
+                                        "probe_to_world": Gf.Matrix3d(R.T.tolist())}}
+    return stage
+
+
+def _sun_rig(stage, sun, env_src, R, texture) -> list[str]:
+    """The sun of sun.json as a DistantLight and the environment without it as a DomeLight."""
+    prims = []
+    if sun is not None:
+        d = np.asarray(sun["direction"], np.float64)
+        d = d if sun.get("frame") == "world" else R @ d
+        L.distant_light(stage, "/World/Lights/Sun", d, float(sun["diameter_deg"]), sun["radiance"],
+                        "the sun of sun.json: intensity × color = its radiance")
+        prims.append("/World/Lights/Sun")
+    if env_src is not None:
+        L.dome_light(stage, "/World/Lights/Environment", texture("environment", env_src), R,
+                     f"{env_src.name}: the environment" + (" without the sun" if sun else ""))
+        prims.append("/World/Lights/Environment")
+    return prims
+
+
+def _camera(stage, cam: dict) -> str:
+    """The plate camera and the render settings that give its resolution."""
+    from pxr import Gf, Sdf, UsdRender
+    G.plate_camera(stage, "/World/PlateCamera", cam)
+    rs = UsdRender.Settings.Define(stage, "/Render/Settings")
+    rs.CreateResolutionAttr(Gf.Vec2i(int(cam["width"]), int(cam["height"])))
+    rs.CreatePixelAspectRatioAttr(1.0)
+    rs.CreateCameraRel().SetTargets([Sdf.Path("/World/PlateCamera")])
+    return "/World/PlateCamera"
 
 
 def _lights_rig(stage, path: Path, R, name: str, texture) -> list[str]:
