@@ -4,16 +4,18 @@
    LocalCluster against the same renders called directly in one process (the peer: no Dask).
    Overhead per job = batch time per job − direct time per job. Target < 1 s.
 2. Throughput of a turntable (frames of the demo scene): 2 single-threaded process workers
-   against 1 worker with 2 threads, both warm (kernels compiled on every worker first).
+   against 1 worker with 2 threads, both warm (kernels compiled on every worker first),
+   runs alternating, best of 2.
    On one 2-core machine these should be about equal: the same cores do the same work.
    A cluster of N machines, one worker each with all its cores, gives ≈ N× one machine's
    frames per second for a sequence (frames are independent; the per-job overhead above
    is the cost).
 3. spp chunks: 4 chunks of S/4 spp (distinct seeds) merged by the batch against one render
-   of S spp, both as RMSE against a 16·S-spp reference. Expect a ratio ≈ 1 when each chunk holds
-   at least one of the renderer's passes (``render.pass_spp``, 16): the passes of one render
-   already take independent seeds. Smaller chunks lose the multijitter sampler's stratification
-   (a 4 × 4-spp merge measured 1.5× the RMSE of one 16-spp render).
+   of S spp, both as RMSE against a 16·S-spp reference, and against the prediction for
+   independent chunks, RMSE(one render of S/4 spp) / √4. The merge is the mean over all the
+   samples, so it meets that prediction; it does not reach one render of S spp, whose
+   multijitter samples are stratified over all S (measured here: error ∝ spp^-0.8, not
+   spp^-0.5), which splitting into chunks with their own seeds gives up.
 
 Run: ``python bench/batch.py [--quick]``. Prints tables.
 """
@@ -103,30 +105,32 @@ def overhead(root: Path, n: int) -> list:
              "yes" if t_batch - t_direct < 1.0 else "NO"]]
 
 
-def throughput(root: Path, frames: int, size: tuple, spp: int) -> list:
+def throughput(root: Path, frames: int, size: tuple, spp: int, reps: int = 2) -> list:
+    """Frames per second of each layout: both clusters up and warm, runs alternating, best of *reps*."""
     from iblkit.batch import run_batch
     scene = make_scene(root, *size)
-    rows, rates = [], {}
-    for label, workers, threads in (("1 worker × 2 threads", 1, 2), ("2 workers × 1 thread", 2, 1)):
-        cl, client = cluster(workers, threads)
-        try:
-            warm(client, scene, threads)
-            jobs = jobs_file(root, f"tt{workers}", f'[[jobs]]\nname = "tt"\nrender = "{scene}"\nframes = {frames}\n'
-                             f'turntable = {{ center = [0, 0.3, 0] }}\nout = "tt{workers}/f{{frame:04d}}.exr"\n'
-                             f'spp = {spp}\n')
-            t0 = time.perf_counter()
-            res = run_batch(jobs, client=client, threads=threads)
-            dt = time.perf_counter() - t0
-            assert res.counts() == {"done": frames}, res.counts()
-        finally:
+    layouts = (("1 worker × 2 threads", 1, 2), ("2 workers × 1 thread", 2, 1))
+    clusters = {label: cluster(w, t) for label, w, t in layouts}
+    best = {label: float("inf") for label, _, _ in layouts}
+    try:
+        for label, _, threads in layouts:
+            warm(clusters[label][1], scene, threads)
+        for r in range(reps):
+            for label, workers, threads in layouts:
+                jobs = jobs_file(root, f"tt{workers}_{r}", f'[[jobs]]\nname = "tt"\nrender = "{scene}"\n'
+                                 f'frames = {frames}\nturntable = {{ center = [0, 0.3, 0] }}\n'
+                                 f'out = "tt{workers}_{r}/f{{frame:04d}}.exr"\nspp = {spp}\n')
+                t0 = time.perf_counter()
+                res = run_batch(jobs, client=clusters[label][1], threads=threads)
+                best[label] = min(best[label], time.perf_counter() - t0)
+                assert res.counts() == {"done": frames}, res.counts()
+    finally:
+        for cl, client in clusters.values():
             client.close()
             cl.close()
-        rates[label] = frames / dt
-        rows.append([label, frames, f"{dt:.2f}", f"{frames / dt:.3f}"])
-    base = rates["1 worker × 2 threads"]
-    for r in rows:
-        r.append(f"{rates[r[0]] / base:.2f}")
-    return rows
+    base = frames / best[layouts[0][0]]
+    return [[label, frames, f"{best[label]:.2f}", f"{frames / best[label]:.3f}", f"{frames / best[label] / base:.2f}"]
+            for label, _, _ in layouts]
 
 
 def chunks(root: Path, size: tuple, spp: int, n_chunks: int) -> list:
@@ -136,6 +140,7 @@ def chunks(root: Path, size: tuple, spp: int, n_chunks: int) -> list:
     scene = make_scene(root, *size)
     run_render({"scene": str(scene), "camera": None, "spp": 16 * spp, "seed": 99}, str(root / "ref.exr"))
     run_render({"scene": str(scene), "camera": None, "spp": spp, "seed": 0}, str(root / "one.exr"))
+    run_render({"scene": str(scene), "camera": None, "spp": spp // n_chunks, "seed": 1}, str(root / "part.exr"))
     cl, client = cluster(2, 1)
     try:
         jobs = jobs_file(root, "chunks", f'[[jobs]]\nname = "hero"\nrender = "{scene}"\nout = "merged.exr"\n'
@@ -151,9 +156,13 @@ def chunks(root: Path, size: tuple, spp: int, n_chunks: int) -> list:
     def rmse(p):
         return float(np.sqrt(np.mean((read_image(p) - ref) ** 2)) / mean)
 
-    r1, rc = rmse(root / "one.exr"), rmse(root / "merged.exr")
-    return [[f"one render, {spp} spp", f"{r1:.4f}", "1.00"],
-            [f"{n_chunks} chunks × {spp // n_chunks} spp, merged", f"{rc:.4f}", f"{rc / r1:.2f}"]]
+    r1, rc, rp = rmse(root / "one.exr"), rmse(root / "merged.exr"), rmse(root / "part.exr")
+    pred = rp / np.sqrt(n_chunks)
+    return [[f"one render, {spp} spp", f"{r1:.4f}", "1.00", f"{r1 / pred:.2f}"],
+            [f"one render, {spp // n_chunks} spp", f"{rp:.4f}", f"{rp / r1:.2f}", "—"],
+            [f"independent-chunk prediction: that / √{n_chunks}", f"{pred:.4f}", f"{pred / r1:.2f}", "1.00"],
+            [f"{n_chunks} chunks × {spp // n_chunks} spp, merged by the batch", f"{rc:.4f}", f"{rc / r1:.2f}",
+             f"{rc / pred:.2f}"]]
 
 
 def main(argv=None) -> int:
@@ -166,11 +175,12 @@ def main(argv=None) -> int:
         print_table("per-job overhead (warm 1-worker LocalCluster vs direct calls in one process)",
                     ["jobs", "batch ms/job", "direct ms/job", "overhead ms/job", "< 1 s"], overhead(root, n_jobs))
         print_table(f"turntable throughput, {frames} frames {size[0]}×{size[1]} at {spp} spp (this machine)",
-                    ["layout", "frames", "seconds", "frames/s", "ratio vs 1×2"], throughput(root, frames, size, spp))
+                    ["layout", "frames", "best seconds", "frames/s", "ratio vs 1×2"], throughput(root, frames, size, spp))
         print("On one machine both layouts share the same cores, so they should match (ratio ≈ 1); "
               "N machines with one worker each give ≈ N× the frames per second of one.")
         print_table(f"spp chunks vs one render (RMSE / mean against {16 * spp} spp)",
-                    ["render", "relative RMSE", "ratio"], chunks(root, size, spp, 4))
+                    ["render", "relative RMSE", "ratio vs one render", "ratio vs prediction"],
+                    chunks(root, size, spp, 4))
     return 0
 
 

@@ -21,9 +21,10 @@
     seed = 0
     chunks = 1                        # spp chunks per frame (distinct seeds), merged by their mean
 
-A render's passes (``render.pass_spp``, default 16 spp) already take independent seeds, so
-chunks of at least that many samples merge into a render as good as one of the same total spp;
-smaller chunks lose the multijitter sampler's stratification (measured by bench/batch.py).
+The merge is the mean over all the chunks' samples, as good as independent sampling of the total
+spp; one unsplit render is better still, because its multijitter samples are stratified over
+all of them (bench/batch.py: 4 × 16 spp merged ≈ 1.6× the RMSE of one 64-spp render, which is
+exactly the independent-chunk prediction). Split for wall-clock time across machines, not noise.
 
 Relative paths are relative to the jobs file's folder.
 """
