@@ -169,6 +169,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer jobs and smaller renders")
     a = ap.parse_args(argv)
+    import logging
+    logging.getLogger("distributed").setLevel(logging.ERROR)  # closing clusters logs at INFO otherwise
     n_jobs, frames, size, spp = (10, 4, (96, 54), 64) if a.quick else (40, 8, (160, 90), 64)
     with tempfile.TemporaryDirectory() as td:
         root = Path(td)
