@@ -368,6 +368,40 @@ case("calibrate-write-bad-existing", "calibrate reflectance {lib}/ll.exr --sampl
 case("calibrate-write-folder", "calibrate reflectance {lib}/ll.exr --sample 0,0,2,2 --standard 5,3,1,1 "
                                "--write {lib}/folder.exr", "folder.exr")
 
+# --------------------------------------------------------------------------- report, export, batch
+
+for flag_case, argv, needle in [
+    ("report-missing-dir", "report {tmp}/nothing", "nothing"),
+    ("report-dir-is-a-file", "report {lib}/ll.exr", "ll.exr"),
+    ("report-empty-dir", "report {tmp}/empty", "empty"),
+    ("report-out-missing-folder", "report {tmp}/empty --out {tmp}/no/such/r.html", "no"),
+    ("report-out-not-html", "report {tmp}/empty --out {tmp}/r.exr", "r.exr"),
+    ("report-out-is-input", "report {tmp}/empty --out {lib}/ll.exr", "ll.exr"),
+    ("export-missing-dir", "export {tmp}/nothing --usd {tmp}/l.usda", "nothing"),
+    ("export-dir-is-a-file", "export {lib}/ll.exr --usd {tmp}/l.usda", "ll.exr"),
+    ("export-usd-extension", "export {tmp}/empty --usd {tmp}/l.txt", "l.txt"),
+    ("export-usd-missing-folder", "export {tmp}/empty --usd {tmp}/no/l.usda", "no"),
+    ("export-lights-missing", "export {tmp}/empty --usd {tmp}/l.usda --lights {tmp}/nope.json", "nope.json"),
+    ("export-lights-not-json", "export {tmp}/empty --usd {tmp}/l.usda --lights {tmp}/bad.json", "bad.json"),
+    ("export-rotation-nan", "export {tmp}/empty --usd {tmp}/l.usda --rotation nan", "--rotation"),
+    ("export-rotation-text", "export {tmp}/empty --usd {tmp}/l.usda --rotation abc", "--rotation"),
+    ("batch-missing-jobs", "batch {tmp}/nope.toml", "nope.toml"),
+    ("batch-jobs-not-toml", "batch {tmp}/bad.toml", "bad.toml"),
+    ("batch-jobs-unknown-key", "batch {tmp}/typo.toml", "typo.toml"),
+    ("batch-jobs-empty", "batch {tmp}/empty.toml", "empty.toml"),
+    ("batch-workers-zero", "batch {tmp}/jobs.toml --workers 0", "--workers"),
+    ("batch-workers-text", "batch {tmp}/jobs.toml --workers many", "--workers"),
+    ("batch-retries-negative", "batch {tmp}/jobs.toml --retries -1", "--retries"),
+    ("batch-threads-zero", "batch {tmp}/jobs.toml --threads 0", "--threads"),
+]:
+    case(flag_case, argv, needle,
+         setup={"bad.json": "text:{not json", "bad.toml": "text:[[job]\nx = ", "empty.toml": "text:",
+                "typo.toml": "text:[[jobs]]\ncomand = \"render\"\n",
+                "jobs.toml": "text:[[jobs]]\ncommand = \"render s.json --out o.exr\"\n"})
+    if flag_case.startswith(("report", "export")):
+        CASES[-1].setup["empty/.keep"] = "text:"
+
+
 # Known failures in modules this suite does not own, kept visible as strict xfails (they pass once fixed, and then
 # the marker must go).
 KNOWN: dict = {}
@@ -407,6 +441,7 @@ def _materialise(c: Case, tmp: Path, lib: Path, docs: dict) -> None:
     from iblkit.io import write_image
     for name, spec in c.setup.items():
         target = tmp / name
+        target.parent.mkdir(parents=True, exist_ok=True)
         if isinstance(spec, tuple):
             base, path, value = spec
             target.write_text(json.dumps(variant(docs[base], path, value), allow_nan=True))
@@ -418,6 +453,8 @@ def _materialise(c: Case, tmp: Path, lib: Path, docs: dict) -> None:
             target.write_bytes(src.read_bytes())
         elif spec.startswith("image:"):
             write_image(target, np.full((16, 32, 3), float(spec[len("image:"):]), np.float32))
+        elif spec.startswith("text:"):
+            target.write_text(spec[len("text:"):])
 
 
 def _run(argv, capsys):
@@ -472,4 +509,5 @@ def test_bad_input(c: Case, library, tmp_path, capsys, monkeypatch):
 def test_the_suite_is_large_enough():
     commands = {c.argv[0] for c in CASES}
     assert len(CASES) >= 300 and len({c.id for c in CASES}) == len(CASES)
-    assert commands >= {"render", "composite", "assemble", "sun", "lights", "convert", "demo", "calibrate"}
+    assert commands >= {"render", "composite", "assemble", "sun", "lights", "convert", "demo", "calibrate",
+                        "report", "export", "batch"}

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from iblkit.cli import add_output_flags, report
+from iblkit.cli import _args, add_output_flags, report
 
 
 def register(sub) -> None:
@@ -16,10 +16,10 @@ def register(sub) -> None:
                               "and pass --scheduler tcp://HOST:PORT. Format: see iblkit.batch.jobs.")
     p.add_argument("jobs", type=Path, help="the jobs file (TOML)")
     p.add_argument("--scheduler", help="tcp://HOST:PORT of a running Dask scheduler (default: a LocalCluster)")
-    p.add_argument("--workers", type=int, default=1,
+    p.add_argument("--workers", type=_args.integer(1, 1024), default=1,
                    help="LocalCluster process workers (default 1: one per machine, renders use every core)")
-    p.add_argument("--threads", type=int, default=None, help="Dr.Jit threads per render (default: all cores)")
-    p.add_argument("--retries", type=int, default=None, help="retries per failed task (default: the file's, or 2)")
+    p.add_argument("--threads", type=_args.integer(1, 4096), default=None, help="Dr.Jit threads per render (default: all cores)")
+    p.add_argument("--retries", type=_args.integer(0, 100), default=None, help="retries per failed task (default: the file's, or 2)")
     add_output_flags(p)
     p.set_defaults(func=run)
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from iblkit.cli import add_output_flags, report
+from iblkit.cli import _args, add_output_flags, report
 
 
 def register(sub) -> None:
@@ -19,7 +19,7 @@ def register(sub) -> None:
     p.add_argument("--usd", type=Path, required=True, help="the USD file to write (.usda, .usdc or .usd)")
     p.add_argument("--lights", type=Path, action="append", default=None, metavar="LIGHTS_JSON",
                    help="export these lights.json files as rigs (repeatable; default: every one in DIR)")
-    p.add_argument("--rotation", type=float, default=None, metavar="YAW_DEG",
+    p.add_argument("--rotation", type=_args.real(-360, 360), default=None, metavar="YAW_DEG",
                    help="probe → world yaw about +Y in degrees (default: the probe frame is the world frame)")
     add_output_flags(p)
     p.set_defaults(func=run)
