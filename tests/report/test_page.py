@@ -74,13 +74,15 @@ def test_cli_report_errors(tmp_path, capsys):
 
 
 def test_capture_only_folder_with_a_response(tmp_path):
-    from iblkit.capture import linear_response, save_response
+    from iblkit.capture import Response, save_response
     from iblkit.io import write_image
     from iblkit.report import build_report
     rng = np.random.default_rng(2)
     probe = np.exp2(rng.uniform(-4, 12, (32, 32, 3))).astype(np.float32)
     write_image(tmp_path / "probe.exr", probe)
-    save_response(tmp_path / "camera_response.json", linear_response(255))
+    codes = np.arange(256, dtype=np.float64)
+    save_response(tmp_path / "camera_response.json",
+                  Response(np.tile(codes / 128.0, (3, 1)), 255.0, "linear"))
     f = discover(tmp_path)
     assert f.stages == ["capture"] and f.responses == [tmp_path / "camera_response.json"]
     html = build_report(tmp_path)
