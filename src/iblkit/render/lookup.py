@@ -37,7 +37,7 @@ import numpy as np
 from iblkit.errors import IblkitError
 
 #: environment kind → "module:function" building its lookups (see module docstring)
-ENVIRONMENT_KINDS: dict[str, str] = {}
+ENVIRONMENT_KINDS: dict[str, str] = {"ilf": "iblkit.ilf.lookup:lookups"}
 
 
 def register_environment_kind(kind: str, factory: str) -> None:

@@ -1,0 +1,341 @@
+"""Rendering with an incident light field: the light lookup of :mod:`iblkit.render.lookup`.
+
+``eval`` follows the chapter (§6.2.4, Fig. 6.27; Levoy & Hanrahan 1996, Gortler
+et al. 1996 for the two-plane idea): a ray ``p + t d`` leaving the local
+geometry upward through the plane's side (d · n > 0) is traced back along its
+line to the plane Π; the hit point, in grid units (a, b), picks the four
+nearest probes, weighted bilinearly, and inside each probe the direction's
+fisheye position is interpolated bilinearly between the four nearest pixel
+centres (pixels outside the field or masked as no data are left out and the
+weights renormalised). Where (a, b) leaves the rectangle of probe centres,
+``outside`` decides: ``clamp`` (the edge probes: "the nearest observed rays of
+the same direction"), ``black`` (beyond half a spacing past the edge probes),
+or ``environment`` (a distant map faded in over one spacing: w_ILF = 1 − e,
+e = the distance past the edge in spacings).
+
+``sample`` draws a direction from the probes' own distributions: the four
+probes around the point's foot on the plane, chosen with their bilinear weights
+(probes that record no light drop out), then a pixel from that probe's
+piecewise-constant CDF over its pixels (p ∝ L̄ Ω, L̄ = mean of RGB), then a
+point uniform in the pixel's (u, v) square. The lamps' rays recorded at probe
+x_k pass the shading point p at an offset, so the sampled ray is re-aimed
+through auxiliary geometry (the chapter's dome): it is followed from x_k to a
+sphere of radius R around the plane origin, and d points from p at that point
+X. Its density converts with the dome's area measure,
+
+    pdf_p(d) = Σ_k w_k pdf_k(ℓ_k) · (cos_k / |X − x_k|²) · (|X − p|² / cos_p),
+
+ℓ_k = (X − x_k)/|X − x_k|, cos = |· · n_X| — exact, so MIS with the BSDF
+(power heuristic, in the integrator) stays unbiased however good R is. R is
+``environment.dome_radius`` if given, else the distance from the plane origin
+of the point nearest (least squares) to every probe's mean light direction
+(:func:`light_distance`).
+
+Memory on the device: the tiles, float32 RGB (12 B/pixel), and one float32
+CDF per probe (4 B/pixel): 16 n_i n_j T² bytes (ilf-dev: 10 MB).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from iblkit.errors import IblkitError
+from iblkit.ilf.field import IncidentLightField
+from iblkit.render.lookup import LightLookup
+
+mi = None   # set on first use (Mitsuba variants are chosen at run time)
+dr = None
+
+
+def _modules():
+    global mi, dr
+    if mi is None:
+        from iblkit._mitsuba import mitsuba
+        import drjit
+        mi, dr = mitsuba(), drjit
+    return mi, dr
+
+
+def light_distance(field: IncidentLightField) -> float | None:
+    """Distance (m) from the plane origin of the point nearest to every probe's mean light direction.
+
+    Each probe that records light contributes the ray from its position along its luminance-weighted
+    mean direction, weighted by its power; the least-squares point X minimises Σ w_k |P_k (X − x_k)|²
+    with P_k = I − m_k m_kᵀ. None when the field records no light or the rays are parallel.
+    """
+    d, inside = field.world_directions()
+    w = (field.solid_angles() * inside).astype(np.float32)
+    t = field.tiles().mean(axis=-1)                             # (n_j, n_i, T, T)
+    P = np.einsum("jiyx,yx->ji", t, w)
+    m = np.einsum("jiyx,yx,yxc->jic", t, w, d.astype(np.float32))
+    ok = P > 0
+    if not ok.any():
+        return None
+    m = m[ok] / np.linalg.norm(m[ok], axis=-1, keepdims=True)
+    x = field.positions()[ok]
+    wk = P[ok] / P[ok].sum()
+    proj = np.eye(3)[None] - m[:, :, None] * m[:, None, :]
+    A = np.einsum("k,kab->ab", wk, proj)
+    b = np.einsum("k,kab,kb->a", wk, proj, x)
+    if np.linalg.cond(A) > 1e8:
+        return None
+    X = np.linalg.solve(A, b)
+    R = float(np.linalg.norm(X - field.origin))
+    span = max(field.n_i * field.spacing[0], field.n_j * field.spacing[1])
+    return R if np.isfinite(R) and R > span / 2 else None
+
+
+class IlfLookup(LightLookup):
+    """An incident light field as a light lookup (see the module docstring)."""
+
+    def __init__(self, field: IncidentLightField, *, outside: str = "clamp", strength: float = 1.0,
+                 dome_radius: float | None = None, environment=None):
+        mi, dr = _modules()
+        f = self.field = field
+        self.outside = outside
+        self.strength = float(strength)
+        self.ni, self.nj, self.T = f.n_i, f.n_j, f.tile
+        self.si, self.sj = (float(s) for s in f.spacing)
+        self.theta_max = math.radians(f.fov_deg) / 2.0
+        self.projection = f.projection
+        T = self.T
+        tiles = np.ascontiguousarray(f.tiles(), dtype=np.float32)          # (n_j, n_i, T, T, 3)
+        self.rad = mi.Float(tiles.ravel())
+        _, inside = f.local_directions()
+        valid = np.broadcast_to(inside, (f.n_j, f.n_i, T, T)).astype(np.float32)
+        if f.mask is not None:
+            valid = valid * f.mask.reshape(f.n_j, T, f.n_i, T).transpose(0, 2, 1, 3)
+        self.per_probe_valid = f.mask is not None
+        self.valid = mi.Float((valid if self.per_probe_valid else valid[0, 0]).ravel())
+        # per-probe pixel CDFs, p ∝ mean(RGB) · Ω
+        om = f.solid_angles()
+        pw = (tiles.mean(axis=-1).astype(np.float64) * om * valid).reshape(f.n_j * f.n_i, T * T)
+        tot = pw.sum(axis=1)
+        self.has_light = mi.Float((tot > 0).astype(np.float32))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cdf = np.where(tot[:, None] > 0, np.cumsum(pw, axis=1) / tot[:, None], 0.0)
+        cdf[tot > 0, -1] = 1.0
+        self.cdf = mi.Float(cdf.astype(np.float32).ravel())
+        self.select_weight = float((np.einsum("jiyxc,yx->c", tiles, om.astype(np.float32))).mean())
+        v3 = lambda a: mi.Vector3f(*(float(x) for x in a))    # noqa: E731
+        self.O, self.N = v3(f.origin), v3(f.normal)
+        self.Ai, self.Aj = v3(f.axis_i), v3(f.axis_j)
+        self.R_, self.U_, self.Z_ = v3(f.image_right), v3(f.image_up), v3(f.optical_axis)
+        self.dome_radius = dome_radius if dome_radius is not None else light_distance(f)
+        self.env = environment
+        self.nbytes = tiles.nbytes + cdf.size * 4 + (valid.nbytes if self.per_probe_valid else 0)
+
+    # ------------------------------------------------------------ geometry helpers
+    def _grid_coords(self, q):
+        v = q - self.O
+        a = dr.dot(v, self.Ai) / self.si + (self.ni - 1) * 0.5
+        b = dr.dot(v, self.Aj) / self.sj + (self.nj - 1) * 0.5
+        return a, b
+
+    def _probe_pos(self, i, j):
+        a = (mi.Float(i) - (self.ni - 1) * 0.5) * self.si
+        b = (mi.Float(j) - (self.nj - 1) * 0.5) * self.sj
+        return self.O + a * self.Ai + b * self.Aj
+
+    def _corners(self, a, b):
+        """The four probes around (a, b) (clamped to the grid) and their bilinear weights."""
+        a = dr.clip(a, 0.0, self.ni - 1.0)
+        b = dr.clip(b, 0.0, self.nj - 1.0)
+        i0 = dr.minimum(mi.Int32(dr.floor(a)), max(self.ni - 2, 0))
+        j0 = dr.minimum(mi.Int32(dr.floor(b)), max(self.nj - 2, 0))
+        fa = dr.clip(a - mi.Float(i0), 0.0, 1.0)
+        fb = dr.clip(b - mi.Float(j0), 0.0, 1.0)
+        i1 = dr.minimum(i0 + 1, self.ni - 1)
+        j1 = dr.minimum(j0 + 1, self.nj - 1)
+        return [(i0, j0, (1 - fa) * (1 - fb)), (i1, j0, fa * (1 - fb)),
+                (i0, j1, (1 - fa) * fb), (i1, j1, fa * fb)]
+
+    def _to_uv(self, d):
+        """World direction → fisheye (u, v) and whether it lies inside the field of view."""
+        x, y, z = dr.dot(d, self.R_), dr.dot(d, self.U_), dr.dot(d, self.Z_)
+        theta = dr.acos(dr.clip(z, -1.0, 1.0))
+        if self.projection == "equidistant":
+            r = theta / self.theta_max
+        else:
+            r = dr.sin(theta * 0.5) / math.sin(self.theta_max * 0.5)
+        s = dr.sqrt(dr.maximum(x * x + y * y, 1e-20))
+        return r * x / s, r * y / s, (theta <= self.theta_max) & (r <= 1.0)
+
+    def _from_uv(self, u, v):
+        r = dr.sqrt(u * u + v * v)
+        if self.projection == "equidistant":
+            theta = r * self.theta_max
+        else:
+            theta = 2.0 * dr.asin(dr.minimum(r * math.sin(self.theta_max * 0.5), 1.0))
+        st, ct = dr.sincos(theta)
+        k = dr.select(r > 1e-9, st / dr.maximum(r, 1e-9), 0.0)
+        return dr.normalize(self.R_ * (k * u) + self.U_ * (k * v) + self.Z_ * ct)
+
+    def _jacobian(self, u, v):
+        """dΩ/(du dv) of the projection (docs/conventions.md, 'Fisheye hemispheres')."""
+        if self.projection == "equidistant":
+            r = dr.sqrt(u * u + v * v)
+            return dr.select(r > 1e-6, self.theta_max * dr.sin(self.theta_max * r) / dr.maximum(r, 1e-6),
+                             self.theta_max * self.theta_max)
+        return mi.Float(4.0 * math.sin(self.theta_max * 0.5) ** 2)
+
+    # ------------------------------------------------------------------- eval
+    def eval(self, p, d, camera_ray, active):
+        dn = dr.dot(d, self.N)
+        act = mi.Bool(active) & (dn > 1e-6)
+        t = dr.dot(self.O - p, self.N) / dr.select(act, dn, 1.0)
+        a, b = self._grid_coords(p + t * d)
+        u, v, in_fov = self._to_uv(d)
+        act &= in_fov
+        T = self.T
+        c = (u + 1.0) * (0.5 * T) - 0.5
+        r = (1.0 - v) * (0.5 * T) - 0.5
+        c0, r0 = dr.floor(c), dr.floor(r)
+        fc, fr = c - c0, r - r0
+        c0, r0 = mi.Int32(c0), mi.Int32(r0)
+        texels = []
+        for dc, dr_, w in ((0, 0, (1 - fc) * (1 - fr)), (1, 0, fc * (1 - fr)), (0, 1, (1 - fc) * fr),
+                           (1, 1, fc * fr)):
+            cc, rr = c0 + dc, r0 + dr_
+            ok = (cc >= 0) & (cc < T) & (rr >= 0) & (rr < T)
+            texels.append((dr.clip(rr, 0, T - 1) * T + dr.clip(cc, 0, T - 1), dr.select(ok, w, 0.0)))
+        acc = mi.Spectrum(0.0)
+        wsum = mi.Float(0.0)
+        for i, j, wp in self._corners(a, b):
+            base = (j * self.ni + i) * (T * T)
+            for pix, wt in texels:
+                vi = mi.UInt32(base + pix) if self.per_probe_valid else mi.UInt32(pix)
+                w = wp * wt * dr.gather(mi.Float, self.valid, vi, act)
+                k = mi.UInt32(base + pix) * 3
+                acc += w * mi.Spectrum(dr.gather(mi.Float, self.rad, k, act),
+                                       dr.gather(mi.Float, self.rad, k + 1, act),
+                                       dr.gather(mi.Float, self.rad, k + 2, act))
+                wsum += w
+        L = dr.select(act & (wsum > 1e-8), acc / dr.maximum(wsum, 1e-8), 0.0) * self.strength
+        if self.outside == "clamp":
+            return L
+        e = dr.maximum(dr.maximum(dr.maximum(-a, a - (self.ni - 1)), dr.maximum(-b, b - (self.nj - 1))), 0.0)
+        if self.outside == "black":
+            return dr.select(e <= 0.5, L, 0.0)
+        w_ilf = dr.clip(1.0 - e, 0.0, 1.0)
+        return w_ilf * L + (1.0 - w_ilf) * self._env_eval(d, mi.Bool(active) & (w_ilf < 1.0))
+
+    def _env_eval(self, d, active):
+        if self.env is None:
+            return mi.Spectrum(0.0)
+        si = dr.zeros(mi.SurfaceInteraction3f)
+        si.wi = -d
+        return self.env.eval(si, active)
+
+    # --------------------------------------------------------------- sampling
+    def _foot_probes(self, p):
+        """The probes sampling draws from at p: bilinear around p's foot on the plane, lit ones only."""
+        a, b = self._grid_coords(p)
+        corners = self._corners(a, b)
+        ws = []
+        for i, j, w in corners:
+            ws.append(w * dr.gather(mi.Float, self.has_light, mi.UInt32(j * self.ni + i)))
+        total = ws[0] + ws[1] + ws[2] + ws[3]
+        inv = dr.select(total > 0, dr.rcp(dr.maximum(total, 1e-12)), 0.0)
+        return [(i, j, w * inv) for (i, j, _), w in zip(corners, ws)], total > 0
+
+    def _dome_hit(self, o, d):
+        """Distance along o + t d (o inside the dome) to the sphere of radius R around the origin."""
+        R = self.dome_radius
+        oc = o - self.O
+        bq = dr.dot(oc, d)
+        cq = dr.squared_norm(oc) - R * R
+        return -bq + dr.sqrt(dr.maximum(bq * bq - cq, 0.0))
+
+    def sample(self, p, u1, u2, active):
+        T = self.T
+        probes, ok = self._foot_probes(p)
+        act = mi.Bool(active) & ok
+        # pick a probe with u1, reuse the rest of u1 for the pixel
+        cum = mi.Float(0.0)
+        pick_i, pick_j = mi.Int32(probes[0][0]), mi.Int32(probes[0][1])
+        u_rest = mi.Float(u1)
+        for i, j, w in probes:
+            here = (u1 >= cum) & (u1 < cum + w) & (w > 0)
+            pick_i = dr.select(here, i, pick_i)
+            pick_j = dr.select(here, j, pick_j)
+            u_rest = dr.select(here, (u1 - cum) / dr.maximum(w, 1e-12), u_rest)
+            cum += w
+        u_rest = dr.clip(u_rest, 0.0, 0.99999994)
+        base = mi.UInt32((pick_j * self.ni + pick_i) * (T * T))
+        n = T * T
+        idx = dr.binary_search(0, n - 1, lambda k: dr.gather(mi.Float, self.cdf, base + k, act) <= u_rest)
+        idx = dr.minimum(idx, n - 1)
+        col, row = mi.Float(idx % T), mi.Float(idx // T)
+        u = 2.0 * (col + u2.x) / T - 1.0
+        v = 1.0 - 2.0 * (row + u2.y) / T
+        act &= (u * u + v * v) <= 1.0
+        ell = self._from_uv(u, v)
+        if self.dome_radius is None:
+            d = ell
+        else:
+            xk = self._probe_pos(pick_i, pick_j)
+            X = xk + self._dome_hit(xk, ell) * ell
+            d = dr.normalize(X - p)
+        pdf = self.pdf(p, d, act)
+        return d, dr.select(act, pdf, 0.0)
+
+    def pdf(self, p, d, active):
+        T = self.T
+        probes, ok = self._foot_probes(p)
+        act = mi.Bool(active) & ok
+        if self.dome_radius is not None:
+            tp = self._dome_hit(p, d)
+            X = p + tp * d
+            nX = dr.normalize(X - self.O)
+            cos_p = dr.abs(dr.dot(d, nX))
+        total = mi.Float(0.0)
+        for i, j, w in probes:
+            if self.dome_radius is None:
+                ell, jac = d, mi.Float(1.0)
+            else:
+                v = X - self._probe_pos(i, j)
+                r2 = dr.squared_norm(v)
+                ell = v * dr.rsqrt(r2)
+                jac = dr.abs(dr.dot(ell, nX)) / r2 * (tp * tp) / dr.maximum(cos_p, 1e-8)
+            u, vv, in_fov = self._to_uv(ell)
+            col = dr.clip(mi.Int32(dr.floor((u + 1.0) * (0.5 * T))), 0, T - 1)
+            row = dr.clip(mi.Int32(dr.floor((1.0 - vv) * (0.5 * T))), 0, T - 1)
+            k = mi.UInt32((j * self.ni + i) * (T * T) + row * T + col)
+            a_ = act & in_fov & (w > 0)
+            hi = dr.gather(mi.Float, self.cdf, k, a_)
+            lo = dr.select((row * T + col) > 0, dr.gather(mi.Float, self.cdf, k - 1, a_ & ((row * T + col) > 0)), 0.0)
+            pmf = dr.maximum(hi - lo, 0.0)
+            pdf_uv = pmf * (T * T / 4.0)
+            pdf_k = pdf_uv / dr.maximum(self._jacobian(u, vv), 1e-12) * jac
+            total += dr.select(a_ & (u * u + vv * vv <= 1.0), w * pdf_k, 0.0)
+        return total
+
+
+def _load_environment(env_map: dict):
+    """The distant map faded in outside the grid, as a Mitsuba ``envmap`` emitter (its own lookup)."""
+    mi, dr = _modules()
+    from iblkit.render.api import Scene
+    from iblkit.render.envmap import to_mitsuba_bitmap
+    s = Scene(spec={"environment": env_map})
+    img = s.environment_image()
+    mapping, conv = s.environment_mapping()
+    bmp = to_mitsuba_bitmap(img, mapping, conv, env_map.get("resolution"))
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(env_map["rotation"], np.float64)
+    return mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(bmp)),
+                         "scale": env_map["strength"], "to_world": mi.ScalarTransform4f(T.tolist())})
+
+
+def lookups(env: dict, spec: dict) -> list:
+    """The factory named in :data:`iblkit.render.lookup.ENVIRONMENT_KINDS` for ``"ilf"`` environments."""
+    from iblkit.ilf.manifest import read_ilf
+    if env.get("proxy") is not None:
+        raise IblkitError("an ILF mapped onto a proxy mesh is not supported yet; the plane lookup "
+                          "(optionally with a dome_radius) is", path=env["ilf"],
+                          hint="drop environment.proxy, or give environment.dome_radius")
+    field = env["ilf"] if isinstance(env["ilf"], IncidentLightField) else read_ilf(env["ilf"])
+    emitter = _load_environment(env["map"]) if env.get("map") else None
+    return [IlfLookup(field, outside=env["outside"], strength=env["strength"], dome_radius=env.get("dome_radius"),
+                      environment=emitter)]
