@@ -16,7 +16,8 @@ e = the distance past the edge in spacings).
 ``sample`` draws a direction from the probes' own distributions: the four
 probes around the point's foot on the plane, chosen with their bilinear weights
 (probes that record no light drop out), then a pixel from that probe's
-piecewise-constant CDF over its pixels (p ∝ L̄ Ω, L̄ = mean of RGB), then a
+piecewise-constant CDF over its pixels (p ∝ the 3 × 3 box sum of L̄ Ω, L̄ = mean of RGB,
+so its support covers the bilinear reconstruction), then a
 point uniform in the pixel's (u, v) square. The lamps' rays recorded at probe
 x_k pass the shading point p at an offset, so the sampled ray is re-aimed
 through auxiliary geometry (the chapter's dome): it is followed from x_k to a
@@ -57,33 +58,67 @@ def _modules():
     return mi, dr
 
 
-def light_distance(field: IncidentLightField) -> float | None:
-    """Distance (m) from the plane origin of the point nearest to every probe's mean light direction.
+def light_points(field: IncidentLightField, max_lights: int = 3, cone_deg: float = 4.0) -> list[tuple]:
+    """Positions of the field's compact lights, triangulated from the probes: [(X (3,), power share)].
 
-    Each probe that records light contributes the ray from its position along its luminance-weighted
-    mean direction, weighted by its power; the least-squares point X minimises Σ w_k |P_k (X − x_k)|²
-    with P_k = I − m_k m_kᵀ. None when the field records no light or the rays are parallel.
+    Every probe's local maxima that carry ≥ 2 % of its power are rays (x_k, d, power). Greedily, the
+    strongest ray not yet explained seeds a light; the rays whose direction passes within *cone_deg*
+    of the current estimate are explained by it, and the estimate is their power-weighted
+    least-squares intersection (three rounds). A light must be seen by two probes whose rays are not
+    parallel. Broad light (a sky) explains itself by no point and is simply left out: the points only
+    pick which probes sampling draws from, never what is rendered.
     """
+    T = field.tile
     d, inside = field.world_directions()
-    w = (field.solid_angles() * inside).astype(np.float32)
-    t = field.tiles().mean(axis=-1)                             # (n_j, n_i, T, T)
-    P = np.einsum("jiyx,yx->ji", t, w)
-    m = np.einsum("jiyx,yx,yxc->jic", t, w, d.astype(np.float32))
-    ok = P > 0
-    if not ok.any():
-        return None
-    m = m[ok] / np.linalg.norm(m[ok], axis=-1, keepdims=True)
-    x = field.positions()[ok]
-    wk = P[ok] / P[ok].sum()
-    proj = np.eye(3)[None] - m[:, :, None] * m[:, None, :]
-    A = np.einsum("k,kab->ab", wk, proj)
-    b = np.einsum("k,kab,kb->a", wk, proj, x)
-    if np.linalg.cond(A) > 1e8:
-        return None
-    X = np.linalg.solve(A, b)
-    R = float(np.linalg.norm(X - field.origin))
-    span = max(field.n_i * field.spacing[0], field.n_j * field.spacing[1])
-    return R if np.isfinite(R) and R > span / 2 else None
+    om = field.solid_angles() * inside
+    t = field.tiles().mean(axis=-1) * om                          # (n_j, n_i, T, T) power per pixel
+    pad = np.pad(t, ((0, 0), (0, 0), (1, 1), (1, 1)))
+    peak = np.ones(t.shape, bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                peak &= t >= pad[:, :, 1 + dy:1 + dy + T, 1 + dx:1 + dx + T]
+    tot = t.sum(axis=(2, 3), keepdims=True)
+    peak &= (t > 0.02 * tot) & (t > 0)
+    jj, ii, yy, xx = np.nonzero(peak)
+    if jj.size < 2:
+        return []
+    # a peak's power: its 3 × 3 neighbourhood (a lamp straddles pixels)
+    w = sum(pad[jj, ii, 1 + yy + dy, 1 + xx + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1))
+    x = field.positions()[jj, ii]
+    dirs = d[yy, xx]
+    free = np.ones(len(w), bool)
+    cos_tol = np.cos(np.radians(cone_deg))
+    out = []
+    for _ in range(max_lights):
+        if not free.any() or w[free].sum() < 0.05 * w.sum():
+            break
+        seed = np.flatnonzero(free)[np.argmax(w[free])]
+        member = np.zeros(len(w), bool)
+        member[seed] = True
+        X = None
+        for _ in range(3):
+            if X is None:
+                # start from the seed's direction: every ray within the cone of it, from any probe
+                member = free & (dirs @ dirs[seed] > np.cos(np.radians(4 * cone_deg)))
+            else:
+                v = X[None, :] - x
+                r = np.linalg.norm(v, axis=1)
+                member = free & (np.einsum("kc,kc->k", v, dirs) > cos_tol * r)
+            if member.sum() < 2:
+                break
+            P = np.eye(3)[None] - dirs[member][:, :, None] * dirs[member][:, None, :]
+            wm = w[member] / w[member].sum()
+            A = np.einsum("k,kab->ab", wm, P)
+            if np.linalg.cond(A) > 1e6:
+                break
+            X = np.linalg.solve(A, np.einsum("k,kab,kb->a", wm, P, x[member]))
+        free[seed] = False
+        if X is None or member.sum() < 2 or (X - field.origin) @ field.normal <= 0:
+            continue
+        free &= ~member
+        out.append((X, float(w[member].sum() / w.sum())))
+    return out
 
 
 class IlfLookup(LightLookup):
@@ -110,7 +145,12 @@ class IlfLookup(LightLookup):
         self.valid = mi.Float((valid if self.per_probe_valid else valid[0, 0]).ravel())
         # per-probe pixel CDFs, p ∝ mean(RGB) · Ω
         om = f.solid_angles()
-        pw = (tiles.mean(axis=-1).astype(np.float64) * om * valid).reshape(f.n_j * f.n_i, T * T)
+        pw = tiles.mean(axis=-1).astype(np.float64) * om * valid
+        # eval interpolates bilinearly, so a lamp in one pixel lights its neighbours' footprint too: the
+        # CDF takes the 3 × 3 box sum, whose support covers the reconstruction's (no BSDF-only region)
+        pad = np.pad(pw, ((0, 0), (0, 0), (1, 1), (1, 1)))
+        pw = sum(pad[:, :, 1 + dy:1 + dy + T, 1 + dx:1 + dx + T] for dy in (-1, 0, 1) for dx in (-1, 0, 1))
+        pw = (pw * (om > 0)).reshape(f.n_j * f.n_i, T * T)
         tot = pw.sum(axis=1)
         self.has_light = mi.Float((tot > 0).astype(np.float32))
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -122,7 +162,14 @@ class IlfLookup(LightLookup):
         self.O, self.N = v3(f.origin), v3(f.normal)
         self.Ai, self.Aj = v3(f.axis_i), v3(f.axis_j)
         self.R_, self.U_, self.Z_ = v3(f.image_right), v3(f.image_up), v3(f.optical_axis)
-        self.dome_radius = dome_radius if dome_radius is not None else light_distance(f)
+        pts = light_points(f)
+        # the vertical foot keeps a fifth of the samples: light no point explains (a sky, a wall) is
+        # still sampled from the probes right below p
+        self.vertical_share = 0.2 if pts else 1.0
+        self.lights = [(X, 0.8 * w / sum(w_ for _, w_ in pts), float(np.linalg.norm(X - f.origin))) for X, w in pts]
+        if dome_radius is None and pts:
+            dome_radius = float(sum(w * np.linalg.norm(X - f.origin) for X, w in pts) / sum(w for _, w in pts))
+        self.dome_radius = dome_radius
         self.env = environment
         self.nbytes = tiles.nbytes + cdf.size * 4 + (valid.nbytes if self.per_probe_valid else 0)
 
@@ -229,20 +276,40 @@ class IlfLookup(LightLookup):
         return self.env.eval(si, active)
 
     # --------------------------------------------------------------- sampling
-    def _foot_probes(self, p):
-        """The probes sampling draws from at p: bilinear around p's foot on the plane, lit ones only."""
-        a, b = self._grid_coords(p)
-        corners = self._corners(a, b)
-        ws = []
-        for i, j, w in corners:
-            ws.append(w * dr.gather(mi.Float, self.has_light, mi.UInt32(j * self.ni + i)))
-        total = ws[0] + ws[1] + ws[2] + ws[3]
-        inv = dr.select(total > 0, dr.rcp(dr.maximum(total, 1e-12)), 0.0)
-        return [(i, j, w * inv) for (i, j, _), w in zip(corners, ws)], total > 0
+    def _foot(self, p, m):
+        """Where the line through p along m meets the plane, in grid units."""
+        h = dr.dot(p - self.O, self.N) / dr.maximum(dr.dot(m, self.N), 1e-6)
+        return self._grid_coords(p - h * m)
 
-    def _dome_hit(self, o, d):
+    def _probe_sets(self, p):
+        """The sets of four probes sampling draws from at p, each with bilinear weights (lit probes only)
+        and a share: around p's foot straight down the normal, and, for each triangulated light X_L,
+        around the point where the line from X_L through p meets the plane (there the probes see that
+        light along the very ray that reaches p). Each set also gives the in-plane offset of its foot
+        past the grid (rays there are looked up in the clamped edge probes)."""
+        feet = [(self._grid_coords(p), mi.Bool(True), self.vertical_share, self.dome_radius)]
+        for X, share, R in self.lights:
+            m = mi.Vector3f(*(float(c) for c in X)) - p
+            above = dr.dot(m, self.N) > 1e-4 * dr.norm(m)
+            feet.append((self._foot(p, dr.normalize(m)), above, share, R))
+        sets = []
+        for (a, b), valid, share, R in feet:
+            corners = self._corners(a, b)
+            ws = [w * dr.gather(mi.Float, self.has_light, mi.UInt32(j * self.ni + i)) for i, j, w in corners]
+            total = ws[0] + ws[1] + ws[2] + ws[3]
+            ok = valid & (total > 0)
+            inv = dr.select(ok, dr.rcp(dr.maximum(total, 1e-12)), 0.0)
+            da = a - dr.clip(a, 0.0, self.ni - 1.0)
+            db = b - dr.clip(b, 0.0, self.nj - 1.0)
+            shift = (da * self.si) * self.Ai + (db * self.sj) * self.Aj
+            sets.append(([(i, j, w * inv) for (i, j, _), w in zip(corners, ws)], dr.select(ok, share, 0.0),
+                         shift, R))
+        norm = sum(s[1] for s in sets)
+        inv = dr.select(norm > 0, dr.rcp(dr.maximum(norm, 1e-12)), 0.0)
+        return [(probes, sh * inv, shift, R) for probes, sh, shift, R in sets]
+
+    def _dome_hit(self, o, d, R):
         """Distance along o + t d (o inside the dome) to the sphere of radius R around the origin."""
-        R = self.dome_radius
         oc = o - self.O
         bq = dr.dot(oc, d)
         cq = dr.squared_norm(oc) - R * R
@@ -250,18 +317,25 @@ class IlfLookup(LightLookup):
 
     def sample(self, p, u1, u2, active):
         T = self.T
-        probes, ok = self._foot_probes(p)
-        act = mi.Bool(active) & ok
-        # pick a probe with u1, reuse the rest of u1 for the pixel
+        sets = self._probe_sets(p)
+        act = mi.Bool(active) & (sum(s[1] for s in sets) > 0)
+        # pick a set, then a probe, with u1; what is left of u1 picks the pixel
         cum = mi.Float(0.0)
-        pick_i, pick_j = mi.Int32(probes[0][0]), mi.Int32(probes[0][1])
+        pick_i, pick_j = mi.Int32(0), mi.Int32(0)
+        shift = mi.Vector3f(0.0)
+        radius = mi.Float(0.0)
         u_rest = mi.Float(u1)
-        for i, j, w in probes:
-            here = (u1 >= cum) & (u1 < cum + w) & (w > 0)
-            pick_i = dr.select(here, i, pick_i)
-            pick_j = dr.select(here, j, pick_j)
-            u_rest = dr.select(here, (u1 - cum) / dr.maximum(w, 1e-12), u_rest)
-            cum += w
+        for probes, share, sh, R in sets:
+            for i, j, w in probes:
+                ws = share * w
+                here = (u1 >= cum) & (u1 < cum + ws) & (ws > 0)
+                pick_i = dr.select(here, i, pick_i)
+                pick_j = dr.select(here, j, pick_j)
+                shift = dr.select(here, sh, shift)
+                if R is not None:
+                    radius = dr.select(here, R, radius)
+                u_rest = dr.select(here, (u1 - cum) / dr.maximum(ws, 1e-12), u_rest)
+                cum += ws
         u_rest = dr.clip(u_rest, 0.0, 0.99999994)
         base = mi.UInt32((pick_j * self.ni + pick_i) * (T * T))
         n = T * T
@@ -272,44 +346,45 @@ class IlfLookup(LightLookup):
         v = 1.0 - 2.0 * (row + u2.y) / T
         act &= (u * u + v * v) <= 1.0
         ell = self._from_uv(u, v)
-        if self.dome_radius is None:
+        if self.dome_radius is None:      # (then no set has a radius: plane lookup only)
             d = ell
         else:
-            xk = self._probe_pos(pick_i, pick_j)
-            X = xk + self._dome_hit(xk, ell) * ell
+            xk = self._probe_pos(pick_i, pick_j) + shift
+            X = xk + self._dome_hit(xk, ell, radius) * ell
             d = dr.normalize(X - p)
         pdf = self.pdf(p, d, act)
         return d, dr.select(act, pdf, 0.0)
 
     def pdf(self, p, d, active):
         T = self.T
-        probes, ok = self._foot_probes(p)
-        act = mi.Bool(active) & ok
-        if self.dome_radius is not None:
-            tp = self._dome_hit(p, d)
-            X = p + tp * d
-            nX = dr.normalize(X - self.O)
-            cos_p = dr.abs(dr.dot(d, nX))
+        act = mi.Bool(active)
         total = mi.Float(0.0)
-        for i, j, w in probes:
-            if self.dome_radius is None:
-                ell, jac = d, mi.Float(1.0)
-            else:
-                v = X - self._probe_pos(i, j)
-                r2 = dr.squared_norm(v)
-                ell = v * dr.rsqrt(r2)
-                jac = dr.abs(dr.dot(ell, nX)) / r2 * (tp * tp) / dr.maximum(cos_p, 1e-8)
-            u, vv, in_fov = self._to_uv(ell)
-            col = dr.clip(mi.Int32(dr.floor((u + 1.0) * (0.5 * T))), 0, T - 1)
-            row = dr.clip(mi.Int32(dr.floor((1.0 - vv) * (0.5 * T))), 0, T - 1)
-            k = mi.UInt32((j * self.ni + i) * (T * T) + row * T + col)
-            a_ = act & in_fov & (w > 0)
-            hi = dr.gather(mi.Float, self.cdf, k, a_)
-            lo = dr.select((row * T + col) > 0, dr.gather(mi.Float, self.cdf, k - 1, a_ & ((row * T + col) > 0)), 0.0)
-            pmf = dr.maximum(hi - lo, 0.0)
-            pdf_uv = pmf * (T * T / 4.0)
-            pdf_k = pdf_uv / dr.maximum(self._jacobian(u, vv), 1e-12) * jac
-            total += dr.select(a_ & (u * u + vv * vv <= 1.0), w * pdf_k, 0.0)
+        for probes, share, shift, R in self._probe_sets(p):
+            if R is not None:
+                tp = self._dome_hit(p, d, R)
+                X = p + tp * d
+                nX = dr.normalize(X - self.O)
+                cos_p = dr.abs(dr.dot(d, nX))
+            for i, j, w in probes:
+                if R is None:
+                    ell, jac = d, mi.Float(1.0)
+                else:
+                    v = X - (self._probe_pos(i, j) + shift)
+                    r2 = dr.squared_norm(v)
+                    ell = v * dr.rsqrt(r2)
+                    jac = dr.abs(dr.dot(ell, nX)) / r2 * (tp * tp) / dr.maximum(cos_p, 1e-8)
+                u, vv, in_fov = self._to_uv(ell)
+                col = dr.clip(mi.Int32(dr.floor((u + 1.0) * (0.5 * T))), 0, T - 1)
+                row = dr.clip(mi.Int32(dr.floor((1.0 - vv) * (0.5 * T))), 0, T - 1)
+                flat = row * T + col
+                k = mi.UInt32((j * self.ni + i) * (T * T) + flat)
+                ws = share * w
+                a_ = act & in_fov & (ws > 0) & (u * u + vv * vv <= 1.0)
+                hi = dr.gather(mi.Float, self.cdf, k, a_)
+                lo = dr.gather(mi.Float, self.cdf, k - 1, a_ & (flat > 0))
+                pmf = dr.maximum(hi - dr.select(flat > 0, lo, 0.0), 0.0)
+                pdf_k = pmf * (T * T / 4.0) / dr.maximum(self._jacobian(u, vv), 1e-12) * jac
+                total += dr.select(a_, ws * pdf_k, 0.0)
         return total
 
 

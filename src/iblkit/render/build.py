@@ -306,7 +306,7 @@ def build_mitsuba_scene(scene, aovs=()):
     cfg.lookups = ([DiskLights(disks)] if disks else []) + positional
 
     arrays = {}
-    hidden_ids, shadowless, absorbing = [], [], []
+    hidden_ids, shadowless, absorbing, captured = [], [], [], []
     names = []
     for i, o in enumerate(spec["objects"]):
         key = f"objects[{i}]" if o["name"] != "ground_plane" else "ground_plane"
@@ -342,8 +342,10 @@ def build_mitsuba_scene(scene, aovs=()):
         names.append(o["name"])
         if not o["visible_to_camera"]:
             hidden_ids.append(sid)
-        if not o["casts_shadows"]:
+        if not o["casts_shadows"] or o.get("captured"):
             shadowless.append(sid)
+        if o.get("captured"):
+            captured.append(sid)
         if m["type"] == "stone":
             absorbing.append((sid, m["absorption"]))
     for j, a in enumerate(spec["area_lights"]):
@@ -409,6 +411,7 @@ def build_mitsuba_scene(scene, aovs=()):
     cfg.has_emitters = has_emitters and len(mscene.emitters()) > 0
     cfg.camera_hidden = [shapes[s] for s in hidden_ids if s in shapes]
     cfg.shadowless = [shapes[s] for s in shadowless if s in shapes]
+    cfg.see_through = [shapes[s] for s in captured if s in shapes]
     cfg.absorbing = [(shapes[s], a) for s, a in absorbing if s in shapes]
     cfg.mask_shapes = [(names[i], shapes.get(f"obj{i}")) for i in range(len(names))]
     key = _integ.new_config(cfg)

@@ -47,6 +47,7 @@ class IntegratorConfig:
     emitter_nee: bool = True            # sample them (False: found by BSDF rays only — a diagnostic)
     camera_hidden: list = field(default_factory=list)   # shapes camera rays pass through
     shadowless: list = field(default_factory=list)      # shapes shadow rays pass through
+    see_through: list = field(default_factory=list)     # shapes only camera rays hit (captured in the light)
     absorbing: list = field(default_factory=list)       # (shape, sigma_a RGB) interiors
     mask_shapes: list = field(default_factory=list)     # (name, shape) for the mask AOV
     aovs: tuple = ()
@@ -178,6 +179,7 @@ def _make_class(mi_module):
                     pi = scene.ray_intersect_preliminary(ray, coherent=True, active=active)
                     skips += 1
 
+            seg_o = mi.Point3f(ray.o)     # where the current segment starts (lookups see light from there)
             if dr.hint(n_aov > 0, mode="scalar"):
                 si0 = pi.compute_surface_interaction(ray, ray_flags=mi.RayFlags.All, active=active)
                 aov = self._first_hit_aovs(scene, si0, ray, active)
@@ -203,8 +205,8 @@ def _make_class(mi_module):
                 escaped = active & ~si.is_valid()
                 for lk in cfg.lookups:
                     # light from outside the geometry, seen from the ray's origin along its direction
-                    Le = lk.eval(ray.o, ray.d, camera_ray, escaped)
-                    w_lk = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, lk.pdf(ray.o, ray.d, escaped)))
+                    Le = lk.eval(seg_o, ray.d, camera_ray, escaped)
+                    w_lk = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, lk.pdf(seg_o, ray.d, escaped)))
                     L += dr.select(escaped, beta * w_lk * Le, 0.0)
 
                 active_next = active & si.is_valid() & (depth + 1 < self.max_depth)
@@ -256,7 +258,17 @@ def _make_class(mi_module):
                 active_next &= ~rr_active | (sampler.next_1d() < rr_prob)
 
                 ray = ray_next
+                seg_o = mi.Point3f(ray_next.o)
                 pi = scene.ray_intersect_preliminary(ray, coherent=False, active=active_next)
+                if dr.hint(len(cfg.see_through) > 0, mode="scalar"):
+                    # geometry captured in the environment (its shadow and look are in the recorded
+                    # light): only camera rays see it, the others continue through it
+                    skips = mi.UInt32(0)
+                    while active_next & pi.is_valid() & self._in(pi.shape, cfg.see_through) & (skips < 16):
+                        si_c = pi.compute_surface_interaction(ray, mi.RayFlags.Minimal, active_next)
+                        ray = si_c.spawn_ray(ray.d)
+                        pi = scene.ray_intersect_preliminary(ray, coherent=False, active=active_next)
+                        skips += 1
                 depth[active] += 1
                 active = active_next
 

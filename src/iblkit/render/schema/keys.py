@@ -65,7 +65,7 @@ LOCAL_MODES = ("albedo", "radiance", "distant")
 COMPOSITE_OPTION_KEYS = {"mode", "spp", "albedo_iterations", "albedo_spp"}
 COMPOSITE_MODES = ("differential", "full")
 OBJECT_KEYS = {"name", "mesh", "sphere", "rectangle", "polygon", "transform", "material",
-               "visible_to_camera", "casts_shadows", "flip_normals"}
+               "visible_to_camera", "casts_shadows", "flip_normals", "captured"}
 RENDER_KEYS = {"spp", "max_depth", "seed", "time_budget", "rr_depth", "pass_spp", "env_sampling", "caustics"}
 #: "path": plain path tracing finds caustics by chance; "off": specular after diffuse absorbs (Cycles' filter)
 CAUSTICS = ("path", "off")

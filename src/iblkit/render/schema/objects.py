@@ -140,7 +140,10 @@ def scene_object(o, base, src, where, version: int = 2) -> dict:
            "material": material(o.get("material", {"type": "diffuse"}), base, src, f"{where}.material"),
            "visible_to_camera": boolean(o.get("visible_to_camera", True), f"{where}.visible_to_camera", src),
            "casts_shadows": boolean(o.get("casts_shadows", True), f"{where}.casts_shadows", src),
-           "flip_normals": boolean(o.get("flip_normals", False), f"{where}.flip_normals", src)}
+           "flip_normals": boolean(o.get("flip_normals", False), f"{where}.flip_normals", src),
+           # present when the environment was captured (a card above an ILF plane): its shadow and its
+           # look are in the recorded light, so only camera rays see it; other rays pass through
+           "captured": boolean(o.get("captured", False), f"{where}.captured", src)}
     g = o[kind]
     if kind == "mesh":
         if isinstance(g, dict):
