@@ -143,8 +143,10 @@ class IncidentLightField:
         t = t.reshape(self.n_j, self.n_i, tile, k, tile, k, 3).sum(axis=(3, 5))
         om2 = om.reshape(tile, k, tile, k).sum(axis=(1, 3))
         small = replace(self, mosaic=None, mask=None)
+        # divide by the coarse pixels' own solid angle, so Σ L Ω (with this field's solid angles) is kept
+        om_new = fisheye_solid_angles(tile, self.projection, self.fov_deg)
         with np.errstate(invalid="ignore", divide="ignore"):
-            L = np.where(om2[None, None, :, :, None] > 0, t / om2[None, None, :, :, None], 0.0)
+            L = np.where((om_new > 0)[None, None, :, :, None], t / om_new[None, None, :, :, None], 0.0)
         small.mosaic = np.ascontiguousarray(L.transpose(0, 2, 1, 3, 4).reshape(self.n_j * tile, self.n_i * tile, 3),
                                             dtype=np.float32)
         return small

@@ -146,17 +146,15 @@ class IlfLookup(LightLookup):
         # per-probe pixel CDFs, p ∝ mean(RGB) · Ω
         om = f.solid_angles()
         pw = tiles.mean(axis=-1).astype(np.float64) * om * valid
-        # eval interpolates bilinearly, so a lamp in one pixel lights its neighbours' footprint too: the
-        # CDF takes the 3 × 3 box sum, whose support covers the reconstruction's (no BSDF-only region)
-        pad = np.pad(pw, ((0, 0), (0, 0), (1, 1), (1, 1)))
-        pw = sum(pad[:, :, 1 + dy:1 + dy + T, 1 + dx:1 + dx + T] for dy in (-1, 0, 1) for dx in (-1, 0, 1))
-        pw = (pw * (om > 0)).reshape(f.n_j * f.n_i, T * T)
+        pw = pw.reshape(f.n_j * f.n_i, T * T)
         tot = pw.sum(axis=1)
         self.has_light = mi.Float((tot > 0).astype(np.float32))
         with np.errstate(invalid="ignore", divide="ignore"):
-            cdf = np.where(tot[:, None] > 0, np.cumsum(pw, axis=1) / tot[:, None], 0.0)
+            pmf = np.where(tot[:, None] > 0, pw / tot[:, None], 0.0)
+        cdf = np.cumsum(pmf, axis=1)
         cdf[tot > 0, -1] = 1.0
         self.cdf = mi.Float(cdf.astype(np.float32).ravel())
+        self.pmf = mi.Float(pmf.astype(np.float32).ravel())
         self.select_weight = float((np.einsum("jiyxc,yx->c", tiles, om.astype(np.float32))).mean())
         v3 = lambda a: mi.Vector3f(*(float(x) for x in a))    # noqa: E731
         self.O, self.N = v3(f.origin), v3(f.normal)
@@ -227,6 +225,22 @@ class IlfLookup(LightLookup):
                              self.theta_max * self.theta_max)
         return mi.Float(4.0 * math.sin(self.theta_max * 0.5) ** 2)
 
+    def _texels(self, u, v):
+        """The four texels around (u, v) (flat index inside a tile) and their bilinear weights (0 off the tile)."""
+        T = self.T
+        c = (u + 1.0) * (0.5 * T) - 0.5
+        r = (1.0 - v) * (0.5 * T) - 0.5
+        c0, r0 = dr.floor(c), dr.floor(r)
+        fc, fr = c - c0, r - r0
+        c0, r0 = mi.Int32(c0), mi.Int32(r0)
+        out = []
+        for dc, dr_, w in ((0, 0, (1 - fc) * (1 - fr)), (1, 0, fc * (1 - fr)), (0, 1, (1 - fc) * fr),
+                           (1, 1, fc * fr)):
+            cc, rr = c0 + dc, r0 + dr_
+            ok = (cc >= 0) & (cc < T) & (rr >= 0) & (rr < T)
+            out.append((mi.UInt32(dr.clip(rr, 0, T - 1) * T + dr.clip(cc, 0, T - 1)), dr.select(ok, w, 0.0)))
+        return out
+
     # ------------------------------------------------------------------- eval
     def eval(self, p, d, camera_ray, active):
         dn = dr.dot(d, self.N)
@@ -236,17 +250,7 @@ class IlfLookup(LightLookup):
         u, v, in_fov = self._to_uv(d)
         act &= in_fov
         T = self.T
-        c = (u + 1.0) * (0.5 * T) - 0.5
-        r = (1.0 - v) * (0.5 * T) - 0.5
-        c0, r0 = dr.floor(c), dr.floor(r)
-        fc, fr = c - c0, r - r0
-        c0, r0 = mi.Int32(c0), mi.Int32(r0)
-        texels = []
-        for dc, dr_, w in ((0, 0, (1 - fc) * (1 - fr)), (1, 0, fc * (1 - fr)), (0, 1, (1 - fc) * fr),
-                           (1, 1, fc * fr)):
-            cc, rr = c0 + dc, r0 + dr_
-            ok = (cc >= 0) & (cc < T) & (rr >= 0) & (rr < T)
-            texels.append((dr.clip(rr, 0, T - 1) * T + dr.clip(cc, 0, T - 1), dr.select(ok, w, 0.0)))
+        texels = self._texels(u, v)
         acc = mi.Spectrum(0.0)
         wsum = mi.Float(0.0)
         for i, j, wp in self._corners(a, b):
@@ -342,8 +346,10 @@ class IlfLookup(LightLookup):
         idx = dr.binary_search(0, n - 1, lambda k: dr.gather(mi.Float, self.cdf, base + k, act) <= u_rest)
         idx = dr.minimum(idx, n - 1)
         col, row = mi.Float(idx % T), mi.Float(idx // T)
-        u = 2.0 * (col + u2.x) / T - 1.0
-        v = 1.0 - 2.0 * (row + u2.y) / T
+        # a tent around the texel centre in each axis: the density of (u, v) is then the bilinear
+        # interpolation of the pixel probabilities, the same reconstruction eval uses
+        u = 2.0 * (col + 0.5 + _tent(u2.x)) / T - 1.0
+        v = 1.0 - 2.0 * (row + 0.5 + _tent(u2.y)) / T
         act &= (u * u + v * v) <= 1.0
         ell = self._from_uv(u, v)
         if self.dome_radius is None:      # (then no set has a radius: plane lookup only)
@@ -374,18 +380,20 @@ class IlfLookup(LightLookup):
                     ell = v * dr.rsqrt(r2)
                     jac = dr.abs(dr.dot(ell, nX)) / r2 * (tp * tp) / dr.maximum(cos_p, 1e-8)
                 u, vv, in_fov = self._to_uv(ell)
-                col = dr.clip(mi.Int32(dr.floor((u + 1.0) * (0.5 * T))), 0, T - 1)
-                row = dr.clip(mi.Int32(dr.floor((1.0 - vv) * (0.5 * T))), 0, T - 1)
-                flat = row * T + col
-                k = mi.UInt32((j * self.ni + i) * (T * T) + flat)
                 ws = share * w
                 a_ = act & in_fov & (ws > 0) & (u * u + vv * vv <= 1.0)
-                hi = dr.gather(mi.Float, self.cdf, k, a_)
-                lo = dr.gather(mi.Float, self.cdf, k - 1, a_ & (flat > 0))
-                pmf = dr.maximum(hi - dr.select(flat > 0, lo, 0.0), 0.0)
+                base = mi.UInt32((j * self.ni + i) * (T * T))
+                pmf = mi.Float(0.0)
+                for pix, wt in self._texels(u, vv):
+                    pmf += wt * dr.gather(mi.Float, self.pmf, base + pix, a_)
                 pdf_k = pmf * (T * T / 4.0) / dr.maximum(self._jacobian(u, vv), 1e-12) * jac
                 total += dr.select(a_, ws * pdf_k, 0.0)
         return total
+
+
+def _tent(u):
+    """A sample of the tent density 1 − |x| on [−1, 1] from u ∈ [0, 1)."""
+    return dr.select(u < 0.5, dr.sqrt(2.0 * u) - 1.0, 1.0 - dr.sqrt(dr.maximum(2.0 - 2.0 * u, 0.0)))
 
 
 def _load_environment(env_map: dict):
