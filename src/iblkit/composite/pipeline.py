@@ -118,6 +118,9 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
     albedo, irradiance, cover = recover_albedo(plate, cs.camera, meshes, cs.lighting, albedo_settings,
                                                iterations=int(albedo_iterations))
     timings["albedo_s"] = time.perf_counter() - t
+    # where the light gives a local-scene point no irradiance its albedo is undefined: it stays 0, so the
+    # differential composite keeps the plate there; the count is reported
+    no_light = int(((cover > 0) & ~(irradiance.max(axis=-1) > 0)).sum())
     rng = albedo_out_of_range(albedo, cover)
     msg = check_albedo_range(rng, max_fraction=max_albedo_violation)
     if msg:
@@ -140,6 +143,7 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
     comp, relnoise = _composite(mode, plate, with_, without, R1, R0, object_mask, local_cov)
 
     stats = _stats(cs, comp, plate, R0, cover, albedo, object_mask, relnoise, timings, n_fire, sun_in_env)
+    stats["no_light_pixels"] = no_light
     timings["total_s"] = time.perf_counter() - t0
     res = CompositeResult(comp, mode, plate, albedo, irradiance, cover, local_cov, object_mask, R1, R0, rng,
                           cs.camera, cs.camera_solve, int(spp), int(albedo_iterations), stats, warns,

@@ -164,6 +164,13 @@ def render_scene_dict(camera: Camera, lighting: Lighting, local_objects: list[di
                         "caustics": settings.caustics}}
     if settings.area_lights:
         scene["area_lights"] = list(settings.area_lights)
+    env = scene.get("environment") or {}
+    if "ilf" in env:
+        # local geometry above an ILF's plane was there when the field was captured: its shadow and its
+        # look are in the recorded light (docs/ilf.md), so only camera rays see it
+        from iblkit.ilf import captured_in
+        scene["objects"] = [dict(o, captured=True) if captured_in(env["ilf"], o) else o
+                            for o in local_objects] + list(objects)
     return scene
 
 
