@@ -151,6 +151,38 @@ class IncidentLightField:
                                             dtype=np.float32)
         return small
 
+    def probe_latlong(self, i: int, j: int, height: int = 128) -> np.ndarray:
+        """Probe (i, j) as a world-frame lat-long map (iblkit convention, H × 2H, float32), bilinear;
+        directions outside its field are 0. For using one probe as a distant map."""
+        from iblkit import probe
+        from iblkit.probe.fisheye import fisheye_uv
+        d, _ = probe.directions("latlong", height, 2 * height)
+        loc = d @ self.probe_frame
+        u, v = fisheye_uv(loc.reshape(-1, 3), self.projection, self.fov_deg)
+        T = self.tile
+        img = self.probe(i, j).astype(np.float64)
+        valid = np.ones((T, T)) if self.mask is None else \
+            self.mask[j * T:(j + 1) * T, i * T:(i + 1) * T].astype(np.float64)
+        c = (u + 1) * T / 2 - 0.5
+        r = (1 - v) * T / 2 - 0.5
+        ok = np.isfinite(c) & (u * u + v * v <= 1.0)
+        c, r = np.where(ok, c, 0), np.where(ok, r, 0)
+        c0, r0 = np.floor(c).astype(int), np.floor(r).astype(int)
+        acc = np.zeros((len(c), 3))
+        wsum = np.zeros(len(c))
+        for dc, dr in ((0, 0), (1, 0), (0, 1), (1, 1)):
+            cc, rr = c0 + dc, r0 + dr
+            w = (1 - np.abs(c - cc)) * (1 - np.abs(r - rr))
+            inb = (cc >= 0) & (cc < T) & (rr >= 0) & (rr < T)
+            cc, rr = np.clip(cc, 0, T - 1), np.clip(rr, 0, T - 1)
+            from iblkit.probe.fisheye import fisheye_pixel_uv
+            pu, pv = fisheye_pixel_uv(T)
+            w = np.where(inb, w * valid[rr, cc] * (pu[rr, cc] ** 2 + pv[rr, cc] ** 2 <= 1.0), 0.0)
+            acc += w[:, None] * img[rr, cc]
+            wsum += w
+        out = np.where((ok & (wsum > 1e-8))[:, None], acc / np.maximum(wsum, 1e-8)[:, None], 0.0)
+        return out.reshape(height, 2 * height, 3).astype(np.float32)
+
     @property
     def nbytes(self) -> int:
         return int(self.mosaic.nbytes + (self.mask.nbytes if self.mask is not None else 0))

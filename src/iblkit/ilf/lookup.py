@@ -125,7 +125,7 @@ class IlfLookup(LightLookup):
     """An incident light field as a light lookup (see the module docstring)."""
 
     def __init__(self, field: IncidentLightField, *, outside: str = "clamp", strength: float = 1.0,
-                 dome_radius: float | None = None, environment=None):
+                 dome_radius: float | None = None, environment=None, importance: bool = True):
         mi, dr = _modules()
         f = self.field = field
         self.outside = outside
@@ -136,13 +136,13 @@ class IlfLookup(LightLookup):
         self.projection = f.projection
         T = self.T
         tiles = np.ascontiguousarray(f.tiles(), dtype=np.float32)          # (n_j, n_i, T, T, 3)
-        self.rad = mi.Float(tiles.ravel())
         _, inside = f.local_directions()
         valid = np.broadcast_to(inside, (f.n_j, f.n_i, T, T)).astype(np.float32)
         if f.mask is not None:
             valid = valid * f.mask.reshape(f.n_j, T, f.n_i, T).transpose(0, 2, 1, 3)
-        self.per_probe_valid = f.mask is not None
-        self.valid = mi.Float((valid if self.per_probe_valid else valid[0, 0]).ravel())
+        # texels without data (outside the field of view, masked) take their nearest recorded texel's
+        # value, so plain bilinear interpolation near the rim uses recorded light only
+        self.rad = mi.Float(_fill_from_nearest(tiles, valid > 0).ravel())
         # per-probe pixel CDFs, p ∝ mean(RGB) · Ω
         om = f.solid_angles()
         pw = tiles.mean(axis=-1).astype(np.float64) * om * valid
@@ -169,7 +169,8 @@ class IlfLookup(LightLookup):
             dome_radius = float(sum(w * np.linalg.norm(X - f.origin) for X, w in pts) / sum(w for _, w in pts))
         self.dome_radius = dome_radius
         self.env = environment
-        self.nbytes = tiles.nbytes + cdf.size * 4 + (valid.nbytes if self.per_probe_valid else 0)
+        self.importance = bool(importance)     # False: found by BSDF sampling only (a baseline)
+        self.nbytes = tiles.nbytes + 2 * cdf.size * 4          # radiance, CDF, pmf (float32)
 
     # ------------------------------------------------------------ geometry helpers
     def _grid_coords(self, q):
@@ -177,11 +178,6 @@ class IlfLookup(LightLookup):
         a = dr.dot(v, self.Ai) / self.si + (self.ni - 1) * 0.5
         b = dr.dot(v, self.Aj) / self.sj + (self.nj - 1) * 0.5
         return a, b
-
-    def _probe_pos(self, i, j):
-        a = (mi.Float(i) - (self.ni - 1) * 0.5) * self.si
-        b = (mi.Float(j) - (self.nj - 1) * 0.5) * self.sj
-        return self.O + a * self.Ai + b * self.Aj
 
     def _corners(self, a, b):
         """The four probes around (a, b) (clamped to the grid) and their bilinear weights."""
@@ -250,20 +246,22 @@ class IlfLookup(LightLookup):
         u, v, in_fov = self._to_uv(d)
         act &= in_fov
         T = self.T
-        texels = self._texels(u, v)
+        c = dr.clip((u + 1.0) * (0.5 * T) - 0.5, 0.0, T - 1.0)
+        r = dr.clip((1.0 - v) * (0.5 * T) - 0.5, 0.0, T - 1.0)
+        c0 = dr.minimum(mi.Int32(c), T - 2)
+        r0 = dr.minimum(mi.Int32(r), T - 2)
+        fc, fr = c - mi.Float(c0), r - mi.Float(r0)
+        texels = [(r0 * T + c0, (1 - fc) * (1 - fr)), (r0 * T + c0 + 1, fc * (1 - fr)),
+                  (r0 * T + T + c0, (1 - fc) * fr), (r0 * T + T + c0 + 1, fc * fr)]
         acc = mi.Spectrum(0.0)
-        wsum = mi.Float(0.0)
         for i, j, wp in self._corners(a, b):
             base = (j * self.ni + i) * (T * T)
             for pix, wt in texels:
-                vi = mi.UInt32(base + pix) if self.per_probe_valid else mi.UInt32(pix)
-                w = wp * wt * dr.gather(mi.Float, self.valid, vi, act)
                 k = mi.UInt32(base + pix) * 3
-                acc += w * mi.Spectrum(dr.gather(mi.Float, self.rad, k, act),
-                                       dr.gather(mi.Float, self.rad, k + 1, act),
-                                       dr.gather(mi.Float, self.rad, k + 2, act))
-                wsum += w
-        L = dr.select(act & (wsum > 1e-8), acc / dr.maximum(wsum, 1e-8), 0.0) * self.strength
+                acc += (wp * wt) * mi.Spectrum(dr.gather(mi.Float, self.rad, k, act),
+                                               dr.gather(mi.Float, self.rad, k + 1, act),
+                                               dr.gather(mi.Float, self.rad, k + 2, act))
+        L = dr.select(act, acc, 0.0) * self.strength
         if self.outside == "clamp":
             return L
         e = dr.maximum(dr.maximum(dr.maximum(-a, a - (self.ni - 1)), dr.maximum(-b, b - (self.nj - 1))), 0.0)
@@ -280,37 +278,32 @@ class IlfLookup(LightLookup):
         return self.env.eval(si, active)
 
     # --------------------------------------------------------------- sampling
-    def _foot(self, p, m):
-        """Where the line through p along m meets the plane, in grid units."""
-        h = dr.dot(p - self.O, self.N) / dr.maximum(dr.dot(m, self.N), 1e-6)
-        return self._grid_coords(p - h * m)
-
     def _probe_sets(self, p):
-        """The sets of four probes sampling draws from at p, each with bilinear weights (lit probes only)
-        and a share: around p's foot straight down the normal, and, for each triangulated light X_L,
+        """The sets of four probes sampling draws from at p: [(probes [(i, j, w)], share, foot, R)].
+
+        One set around p's foot straight down the normal, and, for each triangulated light X_L, one
         around the point where the line from X_L through p meets the plane (there the probes see that
-        light along the very ray that reaches p). Each set also gives the in-plane offset of its foot
-        past the grid (rays there are looked up in the clamped edge probes)."""
-        feet = [(self._grid_coords(p), mi.Bool(True), self.vertical_share, self.dome_radius)]
+        light along the very ray that reaches p). Weights are bilinear over the lit probes; *foot* is
+        the (unclamped) world point the set's rays are re-aimed from; *R* its dome radius.
+        """
+        feet = [(p - dr.dot(p - self.O, self.N) * self.N, mi.Bool(True), self.vertical_share, self.dome_radius)]
         for X, share, R in self.lights:
-            m = mi.Vector3f(*(float(c) for c in X)) - p
-            above = dr.dot(m, self.N) > 1e-4 * dr.norm(m)
-            feet.append((self._foot(p, dr.normalize(m)), above, share, R))
+            m = dr.normalize(mi.Vector3f(*(float(c) for c in X)) - p)
+            above = dr.dot(m, self.N) > 1e-4
+            h = dr.dot(p - self.O, self.N) / dr.maximum(dr.dot(m, self.N), 1e-4)
+            feet.append((p - h * m, above, share, R))
         sets = []
-        for (a, b), valid, share, R in feet:
+        for q, valid, share, R in feet:
+            a, b = self._grid_coords(q)
             corners = self._corners(a, b)
             ws = [w * dr.gather(mi.Float, self.has_light, mi.UInt32(j * self.ni + i)) for i, j, w in corners]
             total = ws[0] + ws[1] + ws[2] + ws[3]
             ok = valid & (total > 0)
             inv = dr.select(ok, dr.rcp(dr.maximum(total, 1e-12)), 0.0)
-            da = a - dr.clip(a, 0.0, self.ni - 1.0)
-            db = b - dr.clip(b, 0.0, self.nj - 1.0)
-            shift = (da * self.si) * self.Ai + (db * self.sj) * self.Aj
-            sets.append(([(i, j, w * inv) for (i, j, _), w in zip(corners, ws)], dr.select(ok, share, 0.0),
-                         shift, R))
-        norm = sum(s[1] for s in sets)
+            sets.append(([(i, j, w * inv) for (i, j, _), w in zip(corners, ws)], dr.select(ok, share, 0.0), q, R))
+        norm = sum(st[1] for st in sets)
         inv = dr.select(norm > 0, dr.rcp(dr.maximum(norm, 1e-12)), 0.0)
-        return [(probes, sh * inv, shift, R) for probes, sh, shift, R in sets]
+        return [(probes, sh * inv, q, R) for probes, sh, q, R in sets]
 
     def _dome_hit(self, o, d, R):
         """Distance along o + t d (o inside the dome) to the sphere of radius R around the origin."""
@@ -320,22 +313,24 @@ class IlfLookup(LightLookup):
         return -bq + dr.sqrt(dr.maximum(bq * bq - cq, 0.0))
 
     def sample(self, p, u1, u2, active):
+        if not self.importance:
+            return mi.Vector3f(0.0, 0.0, 1.0), mi.Float(0.0)
         T = self.T
         sets = self._probe_sets(p)
-        act = mi.Bool(active) & (sum(s[1] for s in sets) > 0)
-        # pick a set, then a probe, with u1; what is left of u1 picks the pixel
+        act = mi.Bool(active) & (sum(st[1] for st in sets) > 0)
+        # pick a set and a probe with u1; what is left of u1 picks the pixel
         cum = mi.Float(0.0)
         pick_i, pick_j = mi.Int32(0), mi.Int32(0)
-        shift = mi.Vector3f(0.0)
+        foot = mi.Vector3f(p)
         radius = mi.Float(0.0)
         u_rest = mi.Float(u1)
-        for probes, share, sh, R in sets:
+        for probes, share, q, R in sets:
             for i, j, w in probes:
                 ws = share * w
                 here = (u1 >= cum) & (u1 < cum + ws) & (ws > 0)
                 pick_i = dr.select(here, i, pick_i)
                 pick_j = dr.select(here, j, pick_j)
-                shift = dr.select(here, sh, shift)
+                foot = dr.select(here, q, foot)
                 if R is not None:
                     radius = dr.select(here, R, radius)
                 u_rest = dr.select(here, (u1 - cum) / dr.maximum(ws, 1e-12), u_rest)
@@ -352,43 +347,67 @@ class IlfLookup(LightLookup):
         v = 1.0 - 2.0 * (row + 0.5 + _tent(u2.y)) / T
         act &= (u * u + v * v) <= 1.0
         ell = self._from_uv(u, v)
-        if self.dome_radius is None:      # (then no set has a radius: plane lookup only)
+        if self.dome_radius is None:      # (then no set has a radius: the probes' directions as they are)
             d = ell
         else:
-            xk = self._probe_pos(pick_i, pick_j) + shift
-            X = xk + self._dome_hit(xk, ell, radius) * ell
+            X = foot + self._dome_hit(foot, ell, radius) * ell
             d = dr.normalize(X - p)
         pdf = self.pdf(p, d, act)
         return d, dr.select(act, pdf, 0.0)
 
     def pdf(self, p, d, active):
+        if not self.importance:
+            return mi.Float(0.0)
         T = self.T
         act = mi.Bool(active)
         total = mi.Float(0.0)
-        for probes, share, shift, R in self._probe_sets(p):
-            if R is not None:
+        for probes, share, q, R in self._probe_sets(p):
+            if R is None:
+                ell, jac = d, mi.Float(1.0)
+            else:
+                # d from p ↔ ℓ from the set's foot through the same dome point X (area measure on the dome)
                 tp = self._dome_hit(p, d, R)
                 X = p + tp * d
                 nX = dr.normalize(X - self.O)
-                cos_p = dr.abs(dr.dot(d, nX))
+                v = X - q
+                r2 = dr.squared_norm(v)
+                ell = v * dr.rsqrt(r2)
+                jac = dr.abs(dr.dot(ell, nX)) / r2 * (tp * tp) / dr.maximum(dr.abs(dr.dot(d, nX)), 1e-8)
+            u, vv, in_fov = self._to_uv(ell)
+            a_ = act & in_fov & (share > 0) & (u * u + vv * vv <= 1.0)
+            texels = self._texels(u, vv)
+            mix = mi.Float(0.0)
             for i, j, w in probes:
-                if R is None:
-                    ell, jac = d, mi.Float(1.0)
-                else:
-                    v = X - (self._probe_pos(i, j) + shift)
-                    r2 = dr.squared_norm(v)
-                    ell = v * dr.rsqrt(r2)
-                    jac = dr.abs(dr.dot(ell, nX)) / r2 * (tp * tp) / dr.maximum(cos_p, 1e-8)
-                u, vv, in_fov = self._to_uv(ell)
-                ws = share * w
-                a_ = act & in_fov & (ws > 0) & (u * u + vv * vv <= 1.0)
                 base = mi.UInt32((j * self.ni + i) * (T * T))
-                pmf = mi.Float(0.0)
-                for pix, wt in self._texels(u, vv):
-                    pmf += wt * dr.gather(mi.Float, self.pmf, base + pix, a_)
-                pdf_k = pmf * (T * T / 4.0) / dr.maximum(self._jacobian(u, vv), 1e-12) * jac
-                total += dr.select(a_, ws * pdf_k, 0.0)
+                for pix, wt in texels:
+                    mix += w * wt * dr.gather(mi.Float, self.pmf, base + pix, a_ & (w > 0))
+            pdf_s = mix * (T * T / 4.0) / dr.maximum(self._jacobian(u, vv), 1e-12) * jac
+            total += dr.select(a_, share * pdf_s, 0.0)
         return total
+
+
+def _fill_from_nearest(tiles: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Tiles (n_j, n_i, T, T, 3) with every texel where *valid* is False set to its nearest valid texel."""
+    from scipy import ndimage
+    out = np.array(tiles, np.float32, copy=True)
+    nj, ni = valid.shape[:2]
+    if (valid == valid[:1, :1]).all():            # one field-of-view mask for every probe: index once
+        v = valid[0, 0]
+        if v.all() or not v.any():
+            return out if v.all() else out * 0.0
+        _, (yy, xx) = ndimage.distance_transform_edt(~v, return_indices=True)
+        return np.ascontiguousarray(out[:, :, yy, xx])
+    for j in range(nj):
+        for i in range(ni):
+            v = valid[j, i]
+            if v.all():
+                continue
+            if not v.any():
+                out[j, i] = 0.0
+                continue
+            _, (yy, xx) = ndimage.distance_transform_edt(~v, return_indices=True)
+            out[j, i] = out[j, i][yy, xx]
+    return out
 
 
 def _tent(u):
@@ -420,5 +439,6 @@ def lookups(env: dict, spec: dict) -> list:
                           hint="drop environment.proxy, or give environment.dome_radius")
     field = env["ilf"] if isinstance(env["ilf"], IncidentLightField) else read_ilf(env["ilf"])
     emitter = _load_environment(env["map"]) if env.get("map") else None
+    importance = (spec.get("render") or {}).get("env_sampling", "importance") == "importance"
     return [IlfLookup(field, outside=env["outside"], strength=env["strength"], dome_radius=env.get("dome_radius"),
-                      environment=emitter)]
+                      environment=emitter, importance=importance)]
