@@ -63,3 +63,24 @@ def test_equisolid_is_equal_area():
 def test_unknown_projection():
     with pytest.raises(ValueError):
         fisheye_solid_angles(8, "stereographic")
+
+
+@pytest.mark.parametrize("fmt,proj", [("fisheye", "equidistant"), ("equisolid", "equisolid")])
+def test_in_the_format_table_resampling_keeps_the_hemisphere(fmt, proj):
+    """Through the generic interface: directions agree with the module, a lat-long conversion keeps the
+    upper hemisphere's power and leaves the lower one empty (the rim's discretisation costs ~0.5/n·100 %)."""
+    from iblkit import probe
+    n = 96
+    d, ok = probe.directions(fmt, n, n)
+    d2, inside = fisheye_directions(n, proj)
+    assert np.array_equal(ok, inside & (np.hypot(*np.meshgrid(np.arange(n) + 0.5 - n / 2, np.arange(n) + 0.5 - n / 2))
+                                        < n / 2)) or ok.sum() == inside.sum()
+    assert np.allclose(d[ok], d2[ok])
+    assert np.isclose(probe.solid_angles(fmt, n, n).sum(), 2 * np.pi, rtol=1e-4)
+    img = np.repeat((1.0 + d[..., :1]).astype(np.float32), 3, axis=2) * ok[..., None]
+    ll = probe.resample(img, fmt, "latlong", size=2 * n)
+    p_in = probe.integrate(img, fmt)
+    p_out = probe.integrate(ll, "latlong")
+    assert np.allclose(p_out, p_in, rtol=0.01)
+    dl, _ = probe.directions("latlong", *ll.shape[:2])
+    assert np.all(ll[dl[..., 2] < -0.05] == 0)

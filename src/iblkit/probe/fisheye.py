@@ -135,3 +135,36 @@ def fisheye_solid_angles(n: int, projection: str = "equidistant", fov_deg: float
                            projection, fov_deg)
     out[ii, jj] = jac.mean(axis=1)
     return out * h * h
+
+
+# --------------------------------------------------------------------------- the panorama-format table's entries
+# 180° fisheye hemispheres (optical axis +Z, the mirror-ball image frame): directions below the
+# horizon hold no data, so lookups there get no taps' weight.
+
+def _format(projection: str, name: str, aliases: tuple):
+    from iblkit.probe.mirrorball import disk_pixel_to_direction, disk_taps, mirrorball_pixel_to_uv, mirrorball_uv_to_pixel
+    from iblkit.probe.panorama import SQUARE, PanoramaFormat, normalised
+
+    def to_direction(x, y, h, w, n, conv):
+        return disk_pixel_to_direction(x, y, n, lambda u, v: fisheye_direction(u, v, projection))
+
+    def from_direction(d, h, w, n, conv):
+        u, v = fisheye_uv(d, projection)
+        return mirrorball_uv_to_pixel(np.where(np.isfinite(u), u, 0.0), np.where(np.isfinite(v), v, -1.0), n)
+
+    def jacobian(x, y, h, w, n, conv):
+        return fisheye_jacobian(*mirrorball_pixel_to_uv(x, y, n), projection) * (4.0 / (n * n))
+
+    def taps(d, h, w, n, conv, filt):
+        d = normalised(d)
+        idx, wts = disk_taps(*from_direction(d, h, w, n, conv), n, filt)
+        above = (d[..., 2] >= 0.0).astype(np.float64)
+        return idx, [above if wt is None else wt * above for wt in wts]
+
+    return PanoramaFormat(name=name, layout=SQUARE, to_direction=to_direction, from_direction=from_direction,
+                          jacobian=jacobian, solid_angles=lambda h, w, n, conv: fisheye_solid_angles(n, projection),
+                          taps=taps, sphere_pixels=lambda n: np.pi / 4 * n * n, aliases=aliases)
+
+
+FISHEYE_EQUIDISTANT = _format("equidistant", "fisheye", ("equidistant", "fisheye_equidistant"))
+FISHEYE_EQUISOLID = _format("equisolid", "equisolid", ("fisheye_equisolid", "equal_area_fisheye"))

@@ -31,13 +31,15 @@ from iblkit.errors import IblkitError
 from iblkit.probe.rotation import as_rotation, rotation_matrix  # noqa: F401  (one rotation type)
 from iblkit.probe.angular import ANGULAR
 from iblkit.probe.cube import CROSS, CUBE
+from iblkit.probe.fisheye import FISHEYE_EQUIDISTANT, FISHEYE_EQUISOLID
 from iblkit.probe.latlong import LATLONG
 from iblkit.probe.mirrorball import MIRRORBALL
 from iblkit.probe.octahedral import OCTAHEDRAL
 from iblkit.probe.panorama import PanoramaFormat
 
 #: the table of formats, in the order ``FORMATS`` lists them
-_TABLE: dict[str, PanoramaFormat] = {f.name: f for f in (MIRRORBALL, ANGULAR, LATLONG, CROSS, CUBE, OCTAHEDRAL)}
+_TABLE: dict[str, PanoramaFormat] = {f.name: f for f in (MIRRORBALL, ANGULAR, LATLONG, CROSS, CUBE, OCTAHEDRAL,
+                                                         FISHEYE_EQUIDISTANT, FISHEYE_EQUISOLID)}
 
 FORMATS = tuple(_TABLE)
 LATLONG_CONVENTIONS = LATLONG.conventions
