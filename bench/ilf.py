@@ -13,7 +13,11 @@
    single nearest probe used as a distant map. Bars: ILF ≤ 8 % and every mean within 4 %;
    single probe ≥ 3× worse.
 
-Run: ``python bench/ilf.py [--spp 256] [--quick]``. Prints tables.
+4. The composite (``iblkit composite`` on ilf-dev as a scene-only shoot, caustics off): the same
+   metrics for the ILF composite and the single-probe composite, and the Fig. 6.28 figure
+   (ILF composite | one probe | Cycles truth).
+
+Run: ``python bench/ilf.py [--spp 256] [--quick] [--composite DIR | --only-composite]``. Prints tables.
 """
 from __future__ import annotations
 
@@ -139,17 +143,77 @@ def main():
     ap.add_argument("--spp", type=int, default=256, help="spp of the accuracy renders")
     ap.add_argument("--noise-spp", type=int, default=8, help="spp of the equal-time noise run (reference 64×)")
     ap.add_argument("--quick", action="store_true", help="small spp everywhere")
+    ap.add_argument("--composite", metavar="DIR", help="also run the composites (section 4) and write the figure")
+    ap.add_argument("--only-composite", action="store_true", help="run section 4 only")
     a = ap.parse_args()
     if a.quick:
         a.spp, a.noise_spp = 32, 4
     env_ilf = {"ilf": "ilf.json", "outside": "clamp"}
-    with tempfile.TemporaryDirectory() as tmp:
-        env_map, ij = nearest_probe_map(tmp)
-        print(f"nearest probe to the objects' centroid: (i, j) = {ij}")
-        throughput(env_ilf, env_map, 16)
-        equal_time_noise(env_ilf, a.noise_spp)
-        accuracy(env_ilf, env_map, a.spp)
+    if not a.only_composite:
+        with tempfile.TemporaryDirectory() as tmp:
+            env_map, ij = nearest_probe_map(tmp)
+            print(f"nearest probe to the objects' centroid: (i, j) = {ij}")
+            throughput(env_ilf, env_map, 16)
+            equal_time_noise(env_ilf, a.noise_spp)
+            accuracy(env_ilf, env_map, a.spp)
+    if a.composite or a.only_composite:
+        composites(a.spp, Path(a.composite or "ilf_composite_out"))
 
 
 if __name__ == "__main__":
     main()
+
+
+# --------------------------------------------------------------------------- 4. the composite (Fig. 6.28)
+
+def _shoot_copy(dst: Path, environment: dict | None = None):
+    """ilf-dev as a scene-only shoot with caustics off (for truth_nocaustics), optionally another light."""
+    import shutil
+    dst.mkdir(parents=True, exist_ok=True)
+    for p in DEV.iterdir():
+        if p.name != "scene.json":
+            (dst / p.name).symlink_to(p.resolve(), target_is_directory=p.is_dir())
+    sc = json.loads((DEV / "scene.json").read_text())
+    sc.setdefault("render", {})["caustics"] = "off"
+    if environment is not None:
+        sc["environment"] = environment
+    (dst / "scene.json").write_text(json.dumps(sc, indent=1))
+    return dst, shutil
+
+
+def composites(spp, out: Path):
+    """The ILF composite and the single-probe composite of ilf-dev against truth_nocaustics; the figure."""
+    from iblkit.composite import composite_shoot
+    from iblkit.io import read_image, tonemap_srgb, write_image
+    from iblkit.io.preview import auto_exposure
+    out.mkdir(parents=True, exist_ok=True)
+    truth = read_image(DEV / "truth_nocaustics.exr")
+    names = [o["name"] for o in json.loads((DEV / "scene.json").read_text())["objects"]
+             if o["material"]["type"] == "diffuse"]
+    masks = {n: read_image(DEV / f"mask_{n}.exr")[..., 0] > 0.99 for n in names}
+    allm = np.any(np.stack(list(masks.values())), axis=0)
+    with tempfile.TemporaryDirectory() as tmp:
+        env_map, _ = nearest_probe_map(tmp)
+        results = {}
+        for label, env in (("ILF", None), ("nearest probe as distant map", env_map)):
+            shoot, _ = _shoot_copy(Path(tmp) / label.replace(" ", "_"), env)
+            t = time.perf_counter()
+            res = composite_shoot(shoot, out / label.replace(" ", "_"), spp=spp, figure=True, seed=1)
+            img = res.composite
+            e = float(np.sqrt(np.mean((img[allm] - truth[allm]) ** 2)) / truth[allm].mean())
+            results[label] = (img, e, {n: float(img[m].mean() / truth[m].mean()) for n, m in masks.items()},
+                              res.stats.get("no_light_pixels"), time.perf_counter() - t)
+    rows = [[k, spp, f"{e:.4f}"] + [f"{means[n]:.3f}" for n in names] + [nl, f"{t:.0f}"]
+            for k, (_, e, means, nl, t) in results.items()]
+    ratio = results["nearest probe as distant map"][1] / results["ILF"][1]
+    rows.append(["ratio probe / ILF", "", f"{ratio:.1f}× (bar ≥ 3×)"] + [""] * (len(names) + 2))
+    print_table("4. Composite (iblkit composite, caustics off) against truth_nocaustics, diffuse objects",
+                ["lighting", "spp", "rel. RMSE (bar ≤ 0.08)"] + [f"mean {n} (bar ±4 %)" for n in names]
+                + ["no-light px (plate kept)", "seconds"], rows)
+    ev = auto_exposure(truth)
+    panels = [tonemap_srgb(results["ILF"][0], ev), tonemap_srgb(results["nearest probe as distant map"][0], ev),
+              tonemap_srgb(truth, ev)]
+    fig = np.concatenate([np.pad(p, ((0, 0), (0, 4), (0, 0)), constant_values=1.0) for p in panels], axis=1)
+    write_image(out / "ilf_fig6_28.png", np.clip(fig, 0, 1))
+    print(f"figure (ILF composite | single nearest probe | Cycles truth): {out / 'ilf_fig6_28.png'}")
+    return results
