@@ -160,9 +160,6 @@ def main():
         composites(a.spp, Path(a.composite or "ilf_composite_out"))
 
 
-if __name__ == "__main__":
-    main()
-
 
 # --------------------------------------------------------------------------- 4. the composite (Fig. 6.28)
 
@@ -217,3 +214,7 @@ def composites(spp, out: Path):
     write_image(out / "ilf_fig6_28.png", np.clip(fig, 0, 1))
     print(f"figure (ILF composite | single nearest probe | Cycles truth): {out / 'ilf_fig6_28.png'}")
     return results
+
+
+if __name__ == "__main__":
+    main()
