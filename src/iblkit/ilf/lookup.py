@@ -6,34 +6,35 @@ geometry upward through the plane's side (d · n > 0) is traced back along its
 line to the plane Π; the hit point, in grid units (a, b), picks the four
 nearest probes, weighted bilinearly, and inside each probe the direction's
 fisheye position is interpolated bilinearly between the four nearest pixel
-centres (pixels outside the field or masked as no data are left out and the
-weights renormalised). Where (a, b) leaves the rectangle of probe centres,
-``outside`` decides: ``clamp`` (the edge probes: "the nearest observed rays of
-the same direction"), ``black`` (beyond half a spacing past the edge probes),
-or ``environment`` (a distant map faded in over one spacing: w_ILF = 1 − e,
-e = the distance past the edge in spacings).
+centres (texels without data — outside the field of view, or masked — hold
+their nearest recorded texel's value). Where (a, b) leaves the rectangle of
+probe centres, ``outside`` decides: ``clamp`` (the edge probes: "the nearest
+observed rays of the same direction"), ``black`` (beyond half a spacing past
+the edge probes), or ``environment`` (a distant map faded in over one spacing:
+w_ILF = 1 − e, e = the distance past the edge in spacings).
 
-``sample`` draws a direction from the probes' own distributions: the four
-probes around the point's foot on the plane, chosen with their bilinear weights
-(probes that record no light drop out), then a pixel from that probe's
-piecewise-constant CDF over its pixels (p ∝ the 3 × 3 box sum of L̄ Ω, L̄ = mean of RGB,
-so its support covers the bilinear reconstruction), then a
-point uniform in the pixel's (u, v) square. The lamps' rays recorded at probe
-x_k pass the shading point p at an offset, so the sampled ray is re-aimed
-through auxiliary geometry (the chapter's dome): it is followed from x_k to a
-sphere of radius R around the plane origin, and d points from p at that point
-X. Its density converts with the dome's area measure,
+``sample`` draws from the probes' own distributions. The field's compact lights
+are triangulated once (:func:`light_points`). At p, one *set* of four probes
+lies around p's foot straight down the normal (a fifth of the samples), and one
+around the point where the line from each light X_L through p meets the plane
+(the rest, by the lights' power): there the probes see X_L along the very ray
+that reaches p. A set, then a probe (bilinear weights over the lit probes),
+then a pixel from that probe's CDF (p ∝ L̄ Ω, L̄ = mean of RGB) is picked, and a
+point in (u, v) with a tent around the pixel centre, so the density in (u, v)
+is the bilinear interpolation of the pixel probabilities — the reconstruction
+``eval`` uses. The direction ℓ, recorded at the set's foot q, is re-aimed
+through auxiliary geometry (the chapter's dome): followed from q to a sphere of
+radius R around the plane origin (R = the light's distance; for the vertical
+set ``environment.dome_radius`` or the lights' mean distance), and d points
+from p at that point X. Its density converts with the dome's area measure,
 
-    pdf_p(d) = Σ_k w_k pdf_k(ℓ_k) · (cos_k / |X − x_k|²) · (|X − p|² / cos_p),
+    pdf_p(d) = Σ_sets share Σ_k w_k pdf_k(ℓ) · (cos_q / |X − q|²) · (|X − p|² / cos_p),
 
-ℓ_k = (X − x_k)/|X − x_k|, cos = |· · n_X| — exact, so MIS with the BSDF
-(power heuristic, in the integrator) stays unbiased however good R is. R is
-``environment.dome_radius`` if given, else the distance from the plane origin
-of the point nearest (least squares) to every probe's mean light direction
-(:func:`light_distance`).
+ℓ = (X − q)/|X − q|, cos = |· · n_X| — exact, so MIS with the BSDF (power
+heuristic, in the integrator) stays unbiased however good the lights' positions are.
 
-Memory on the device: the tiles, float32 RGB (12 B/pixel), and one float32
-CDF per probe (4 B/pixel): 16 n_i n_j T² bytes (ilf-dev: 10 MB).
+Memory on the device: the tiles, float32 RGB (12 B/pixel), and a float32 pmf and
+CDF per probe pixel (8 B/pixel): 20 n_i n_j T² bytes (ilf-dev: 12.8 MB).
 """
 from __future__ import annotations
 
