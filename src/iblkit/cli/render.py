@@ -35,6 +35,10 @@ def register(subparsers) -> None:
     p.add_argument("--aov", default="", help="comma-separated AOVs to write next to --out: "
                                              "albedo,normal,depth,mask")
     p.add_argument("--preview", default=None, help="also write a tone-mapped PNG preview here")
+    from iblkit.render.schema.keys import CAUSTICS
+    p.add_argument("--caustics", choices=CAUSTICS, default=None,
+                   help="override render.caustics ('off': after a diffuse vertex specular surfaces absorb "
+                        "the ray, Cycles' caustic filter, for *_nocaustics references)")
     add_output_flags(p)
     p.set_defaults(func=run)
 
@@ -48,6 +52,8 @@ def run(args) -> int:
         raise IblkitError("--out must be a float image (.exr, .hdr or .pfm)", path=out)
     aovs = tuple(a.strip() for a in args.aov.split(",") if a.strip())
     scene = load_scene(args.scene)
+    if args.caustics is not None:
+        scene.spec["render"]["caustics"] = args.caustics
     inputs = set(scene.input_files())
     for target in (out, args.preview):
         if target is not None and str(Path(target).resolve()) in inputs:
