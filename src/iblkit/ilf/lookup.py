@@ -122,6 +122,24 @@ def light_points(field: IncidentLightField, max_lights: int = 3, cone_deg: float
     return out
 
 
+def _unexplained_power(field: IncidentLightField, points, cone_deg: float = 12.0) -> float:
+    """Fraction of the field's power (Σ L̄ Ω over every probe) in pixels farther than *cone_deg* from
+    every one of *points* as seen from their probe."""
+    d, inside = field.world_directions()
+    pw = field.tiles().mean(axis=-1) * (field.solid_angles() * inside)[None, None]
+    total = float(pw.sum())
+    if total <= 0:
+        return 0.0
+    near = np.zeros(pw.shape, bool)
+    pos = field.positions()
+    c = np.cos(np.radians(cone_deg))
+    for X in points:
+        v = X[None, None, :] - pos
+        v /= np.linalg.norm(v, axis=-1, keepdims=True)
+        near |= np.einsum("jic,yxc->jiyx", v, d) > c
+    return float(pw[~near].sum() / total)
+
+
 class IlfLookup(LightLookup):
     """An incident light field as a light lookup (see the module docstring)."""
 
@@ -164,8 +182,13 @@ class IlfLookup(LightLookup):
         pts = light_points(f)
         # the vertical foot keeps a fifth of the samples: light no point explains (a sky, a wall) is
         # still sampled from the probes right below p
-        self.vertical_share = 0.2 if pts else 1.0
-        self.lights = [(X, 0.8 * w / sum(w_ for _, w_ in pts), float(np.linalg.norm(X - f.origin))) for X, w in pts]
+        unexplained = _unexplained_power(f, [X for X, _ in pts])
+        # the vertical foot samples the light no triangulated point explains (a sky, a wall); where the
+        # points explain all but 1 % of the power it is left out (one set less to evaluate)
+        self.vertical_share = 1.0 if not pts else (0.0 if unexplained < 0.01 else max(0.2, unexplained))
+        self.unexplained_power = unexplained
+        self.lights = [(X, (1.0 - self.vertical_share) * w / sum(w_ for _, w_ in pts),
+                        float(np.linalg.norm(X - f.origin))) for X, w in pts]
         if dome_radius is None and pts:
             dome_radius = float(sum(w * np.linalg.norm(X - f.origin) for X, w in pts) / sum(w for _, w in pts))
         self.dome_radius = dome_radius
@@ -287,7 +310,10 @@ class IlfLookup(LightLookup):
         light along the very ray that reaches p). Weights are bilinear over the lit probes; *foot* is
         the (unclamped) world point the set's rays are re-aimed from; *R* its dome radius.
         """
-        feet = [(p - dr.dot(p - self.O, self.N) * self.N, mi.Bool(True), self.vertical_share, self.dome_radius)]
+        feet = []
+        if self.vertical_share > 0:
+            feet.append((p - dr.dot(p - self.O, self.N) * self.N, mi.Bool(True), self.vertical_share,
+                         self.dome_radius))
         for X, share, R in self.lights:
             m = dr.normalize(mi.Vector3f(*(float(c) for c in X)) - p)
             above = dr.dot(m, self.N) > 1e-4
