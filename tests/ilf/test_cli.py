@@ -10,6 +10,7 @@ from iblkit.ilf import read_ilf
 
 def test_folder_and_assemble_round_trip(ilf_dev, tmp_path, capsys):
     assert main(["ilf", "folder", str(ilf_dev / "ilf.json"), str(tmp_path / "probes"), "--quiet"]) == 0
+    (tmp_path / "out").mkdir()
     rc = main(["ilf", "assemble", "--positions", str(tmp_path / "probes" / "positions.csv"),
                "--out", str(tmp_path / "out" / "ilf.json"), "--json"])
     assert rc == 0
@@ -26,10 +27,11 @@ def test_bad_positions_exit_2_without_output(ilf_dev, tmp_path, capsys):
     parts[2] = str(float(parts[2]) + 0.01)          # lift one probe off the plane
     lines[5] = ",".join(parts)
     csv.write_text("\n".join(lines) + "\n")
+    (tmp_path / "o").mkdir()
     rc = main(["ilf", "assemble", "--positions", str(csv), "--out", str(tmp_path / "o" / "ilf.json")])
     err = capsys.readouterr().err
     assert rc == 2 and "positions.csv" in err and "plane" in err
-    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+    assert not any((tmp_path / "o").iterdir())
 
 
 def test_bad_manifest_exit_2(ilf_dev, tmp_path, capsys):

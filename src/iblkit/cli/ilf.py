@@ -66,11 +66,11 @@ def register(subparsers) -> None:
 
 
 def _check_out(out: Path, inputs):
-    for i in inputs:
-        if i and Path(i).resolve() == out.resolve():
-            raise IblkitError("the output would overwrite an input", path=out, hint="choose another --out")
-    if out.suffix.lower() != ".json":
-        raise IblkitError("--out must be a .json manifest", path=out)
+    """Before any work: a .json manifest in an existing folder, neither it nor its mosaic an input."""
+    from iblkit.cli import _args
+    _args.check_suffix(out, (".json",), "--out", "manifest")
+    _args.check_outputs(files={"--out": out, "--out (mosaic)": out.with_name(f"{out.stem}_mosaic.exr")},
+                        inputs=inputs)
 
 
 def run_assemble(args) -> int:
@@ -115,8 +115,10 @@ def run_assemble(args) -> int:
 
 
 def run_folder(args) -> int:
+    from iblkit.cli import _args
     from iblkit.ilf import read_ilf, write_probe_folder
-    f = read_ilf(args.manifest)
+    f = read_ilf(args.manifest)                       # a bad field stops here, before any output
+    _args.check_outputs(folders={"folder": args.folder}, inputs=[args.manifest])
     csv = write_probe_folder(f, args.folder)
     report(args, {"positions": str(csv), "probes": f.n_i * f.n_j},
            f"wrote {f.n_i * f.n_j} probes and {csv}")
