@@ -141,7 +141,6 @@ class IncidentLightField:
         om = self.solid_angles()
         t = self.tiles().astype(np.float64) * om[None, None, :, :, None]
         t = t.reshape(self.n_j, self.n_i, tile, k, tile, k, 3).sum(axis=(3, 5))
-        om2 = om.reshape(tile, k, tile, k).sum(axis=(1, 3))
         small = replace(self, mosaic=None, mask=None)
         # divide by the coarse pixels' own solid angle, so Σ L Ω (with this field's solid angles) is kept
         om_new = fisheye_solid_angles(tile, self.projection, self.fov_deg)
