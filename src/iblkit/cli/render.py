@@ -33,6 +33,10 @@ def register(subparsers) -> None:
     p.add_argument("--aov", default="", help="comma-separated AOVs to write next to --out: "
                                              "albedo,normal,depth,mask")
     p.add_argument("--preview", default=None, help="also write a tone-mapped PNG preview here")
+    from iblkit.render.schema.keys import CAUSTICS
+    p.add_argument("--caustics", choices=CAUSTICS, default=None,
+                   help="override render.caustics ('off': after a diffuse vertex specular surfaces absorb "
+                        "the ray, Cycles' caustic filter, for *_nocaustics references)")
     add_force_flag(p)
     add_output_flags(p)
     p.set_defaults(func=run)
@@ -56,6 +60,8 @@ def run(args) -> int:
     aovs = _aovs(args.aov)
     aov_files = {f"--aov {a}": out.with_name(f"{out.stem}.{a}{out.suffix}") for a in aovs if a != "mask"}
     scene = load_scene(args.scene)
+    if args.caustics is not None:
+        scene.spec["render"]["caustics"] = args.caustics
     _args.check_outputs(files={"--out": out, "--preview": args.preview, **aov_files},
                         inputs=[args.scene, *scene.input_files()])
     cam, r = scene.spec["camera"], scene.spec["render"]

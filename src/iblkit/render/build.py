@@ -327,7 +327,7 @@ def shape_entries(mi, scene) -> tuple[dict, dict]:
     {"names", "hidden", "shadowless", "absorbing", "emitters"}."""
     spec = scene.spec
     d, arrays = {}, {}
-    flags = {"names": [], "hidden": [], "shadowless": [], "absorbing": [], "emitters": False}
+    flags = {"names": [], "hidden": [], "shadowless": [], "absorbing": [], "emitters": False, "captured": []}
     for i, o in enumerate(spec["objects"]):
         key = f"objects[{i}]" if o["name"] != "ground_plane" else "ground_plane"
         sid = f"obj{i}"
@@ -349,8 +349,10 @@ def shape_entries(mi, scene) -> tuple[dict, dict]:
         flags["names"].append(o["name"])
         if not o["visible_to_camera"]:
             flags["hidden"].append(sid)
-        if not o["casts_shadows"]:
+        if not o["casts_shadows"] or o.get("captured"):
             flags["shadowless"].append(sid)
+        if o.get("captured"):
+            flags["captured"].append(sid)
         if m["type"] == "stone":
             flags["absorbing"].append((sid, m["absorption"]))
     for j, a in enumerate(spec["area_lights"]):
@@ -447,6 +449,7 @@ def _integrator(mi, mscene, cfg, flags: dict, has_env: bool):
     cfg.camera_hidden = [shapes[s] for s in flags["hidden"] if s in shapes]
     cfg.shadowless = [shapes[s] for s in flags["shadowless"] if s in shapes]
     cfg.absorbing = [(shapes[s], a) for s, a in flags["absorbing"] if s in shapes]
+    cfg.see_through = [shapes[s] for s in flags["captured"] if s in shapes]
     cfg.mask_shapes = [(names[i], shapes.get(f"obj{i}")) for i in range(len(names))]
     key = _integ.new_config(cfg)
     try:
