@@ -411,12 +411,44 @@ def build_mitsuba_scene(scene, aovs=()):
     cfg.shadowless = [shapes[s] for s in shadowless if s in shapes]
     cfg.absorbing = [(shapes[s], a) for s, a in absorbing if s in shapes]
     cfg.mask_shapes = [(names[i], shapes.get(f"obj{i}")) for i in range(len(names))]
+    cfg.caustics = caustics_mode(spec, cfg.lookups)
+    if cfg.caustics == "photon":
+        cfg.caustic_map = _caustic_map(mscene, spec, shapes, cfg.lookups[0])
     key = _integ.new_config(cfg)
     try:
         integrator = mi.load_dict({"type": _integ.NAME, "config": key})
     finally:
         _integ.drop_config(key)      # the integrator holds it now; don't keep scenes alive
     return mscene, integrator, names
+
+
+def caustics_mode(spec: dict, lookups: list) -> str:
+    """``render.caustics`` resolved: "auto" is "photon" when a disk light and a specular object exist."""
+    from iblkit.render.caustics import is_specular_material
+    mode = spec["render"]["caustics"]
+    has_disk = bool(lookups) and isinstance(lookups[0], DiskLights)
+    has_spec = any(is_specular_material(o["material"]) for o in spec["objects"])
+    if mode == "auto":
+        return "photon" if has_disk and has_spec else "path"
+    if mode == "photon" and not (has_disk and has_spec):
+        return "path"          # nothing for the pass to do: plain path tracing is the same estimate
+    return mode
+
+
+def _caustic_map(mscene, spec, shapes, disks):
+    """The caustic pass (render.caustics) over the scene's specular objects and diffuse receivers."""
+    from iblkit.render.caustics import build_caustic_map, is_receiver_material, is_specular_material
+    spec_shapes, receivers = [], []
+    for i, o in enumerate(spec["objects"]):
+        sh = shapes.get(f"obj{i}")
+        if sh is None:
+            continue
+        if is_specular_material(o["material"]):
+            spec_shapes.append(sh)
+        elif is_receiver_material(o["material"]):
+            receivers.append(sh)
+    r = spec["render"]
+    return build_caustic_map(mscene, disks, spec_shapes, receivers, r["caustic_photons"], seed=r["seed"])
 
 
 def _short(e: Exception) -> str:

@@ -51,6 +51,7 @@ class IntegratorConfig:
     mask_shapes: list = field(default_factory=list)     # (name, shape) for the mask AOV
     aovs: tuple = ()
     caustics: str = "path"            # "off": after a diffuse vertex, specular surfaces absorb the ray
+    caustic_map: object = None        # "photon": a render.caustics.CausticMap (its paths are skipped here)
 
 
 _CONFIGS: dict[int, IntegratorConfig] = {}
@@ -165,6 +166,12 @@ def _make_class(mi_module):
             prev_pdf = mi.Float(1.0)
             prev_delta = mi.Bool(True)
             after_diffuse = mi.Bool(False)   # a non-delta vertex lies behind (for caustics = off)
+            cm = cfg.caustic_map
+            use_cm = cm is not None
+            # caustics = photon: the last non-specular vertex was a receiver of the caustic map, and
+            # the previous vertex is specular (the map holds the disk light found from there)
+            from_receiver = mi.Bool(False)
+            prev_spec = mi.Bool(False)
             n_aov = len(self._aov_names)
             aov = [mi.Float(0.0) for _ in range(n_aov)]
 
@@ -203,9 +210,23 @@ def _make_class(mi_module):
                 escaped = active & ~si.is_valid()
                 for lk in cfg.lookups:
                     # light from outside the geometry, seen from the ray's origin along its direction
-                    Le = lk.eval(ray.o, ray.d, camera_ray, escaped)
+                    if dr.hint(use_cm and lk is cm.lookup, mode="scalar"):
+                        escaped_lk = escaped & ~(from_receiver & prev_spec)   # the caustic map's paths
+                    else:
+                        escaped_lk = escaped
+                    Le = lk.eval(ray.o, ray.d, camera_ray, escaped_lk)
                     w_lk = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, lk.pdf(ray.o, ray.d, escaped)))
-                    L += dr.select(escaped, beta * w_lk * Le, 0.0)
+                    L += dr.select(escaped_lk, beta * w_lk * Le, 0.0)
+
+                if dr.hint(use_cm, mode="scalar"):
+                    # the photon pass's caustic light, reflected at a receiver vertex
+                    on_map = active & si.is_valid()
+                    spec_here = on_map & cm.is_specular(si.shape)
+                    recv_here = on_map & cm.is_receiver(si.shape)
+                    L += dr.select(recv_here, beta * cm.radiance(si, pi.prim_uv, bsdf, recv_here), 0.0)
+                    skip_nee = from_receiver & spec_here   # a narrow rough vertex in a covered chain
+                    from_receiver = dr.select(spec_here, from_receiver, recv_here)
+                    prev_spec = spec_here
 
                 active_next = active & si.is_valid() & (depth + 1 < self.max_depth)
                 if dr.hint(cfg.caustics == "off", mode="scalar"):
@@ -231,6 +252,8 @@ def _make_class(mi_module):
                 for lk in cfg.lookups:
                     d, lk_pdf = lk.sample(si.p, sampler.next_1d(), sampler.next_2d(), active_em)
                     act = active_em & (lk_pdf > 0.0)
+                    if dr.hint(use_cm and lk is cm.lookup, mode="scalar"):
+                        act &= ~skip_nee
                     Le = lk.eval(si.p, d, mi.Bool(False), act)
                     bv, bp = bsdf.eval_pdf(bsdf_ctx, si, si.to_local(d), act)
                     act &= dr.any(bv != 0.0) & dr.any(Le != 0.0)

@@ -92,7 +92,10 @@ def render_options(r, src) -> dict:
            "time_budget": None,
            "env_sampling": choice(r.get("env_sampling", "importance"), ("importance", "bsdf"),
                                   "render.env_sampling", src),
-           "caustics": choice(r.get("caustics", "path"), CAUSTICS, "render.caustics", src)}
+           "caustics": choice(r.get("caustics", "auto"), CAUSTICS, "render.caustics", src),
+           # photons traced from the disk lights per render (the caustic pass's budget)
+           "caustic_photons": num(r.get("caustic_photons", 1 << 22), "render.caustic_photons", src, lo=1 << 10,
+                                  hi=1 << 30, integer=True)}
     if out["max_depth"] == 0:
         raise _err("must be −1 (unbounded) or ≥ 1", "render.max_depth", src)
     if r.get("time_budget") is not None:

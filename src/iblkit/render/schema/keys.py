@@ -66,9 +66,13 @@ COMPOSITE_OPTION_KEYS = {"mode", "spp", "albedo_iterations", "albedo_spp"}
 COMPOSITE_MODES = ("differential", "full")
 OBJECT_KEYS = {"name", "mesh", "sphere", "rectangle", "polygon", "transform", "material",
                "visible_to_camera", "casts_shadows", "flip_normals"}
-RENDER_KEYS = {"spp", "max_depth", "seed", "time_budget", "rr_depth", "pass_spp", "env_sampling", "caustics"}
-#: "path": plain path tracing finds caustics by chance; "off": specular after diffuse absorbs (Cycles' filter)
-CAUSTICS = ("path", "off")
+RENDER_KEYS = {"spp", "max_depth", "seed", "time_budget", "rr_depth", "pass_spp", "env_sampling", "caustics",
+               "caustic_photons"}
+#: "photon": the distant disk lights' caustics (diffuse → specular⁺ → sun) come from a photon pass
+#: (render.caustics module); "path": plain path tracing finds them by chance; "off": specular after
+#: diffuse absorbs (Cycles' filter); "auto" (the default): "photon" when the scene has a disk light
+#: and a specular object, else "path"
+CAUSTICS = ("auto", "photon", "path", "off")
 TRANSFORM_KEYS = {"matrix", "translate", "rotate_deg", "scale"}
 PIXEL_FILTERS = ("box", "gaussian", "tent")
 
