@@ -59,6 +59,10 @@ import numpy as np
 NARROW_ALPHA = 0.1
 #: the photon count at which the cell edge is √(ΣA · 256 / N₀) (see the module docstring)
 REFERENCE_PHOTONS = 1 << 22
+#: cell levels: edge h, h/2, h/4 (each cell of a level split into four of the next)
+LEVELS = 3
+#: a finer cell is used where it holds at least this many photons (relative noise ≤ 1/√256 = 6 %)
+MIN_PHOTONS = 256
 #: photons traced per Dr.Jit launch
 BATCH = 1 << 20
 #: specular vertices a photon may pass before it is dropped
@@ -111,28 +115,32 @@ class CausticMap:
         self.keys, self.values = keys, values
         self.receivers, self.specular, self.lookup = receivers, specular, lookup
         self.cell_size, self.n_photons = float(cell_size), int(n_photons)
+        self.counts = None             # photons per cell (UInt32)
         self.n_deposited = 0
         self.power = np.zeros(3)
         self.seconds = 0.0
 
-    # ---- keys (shared by the photon pass and the lookup)
-    def cell_key(self, si, prim_uv, active):
-        """(key, cell area, is-a-receiver) of the cell holding the surface point *si*."""
+    # ---- keys (shared by the photon pass and the lookup): receiver 5 bits | level 2 | triangle 24 |
+    # i 16 | j 16 | upper 1
+    def cell_key(self, si, prim_uv, active, level: int = 0):
+        """(key, cell area, is-a-receiver) of the level-*level* cell (edge h / 2^level) holding *si*."""
         mi, dr = _md()
         key = mi.UInt64(0)
         area = mi.Float(0.0)
         ok = mi.Bool(False)
+        s = 1 << level
         for r, rec in enumerate(self.receivers):
             is_r = active & (si.shape == mi.ShapePtr(rec.shape))
-            hi = mi.UInt64(r + 1) << 58
+            hi = (mi.UInt64(r + 1) << 59) | (mi.UInt64(level) << 57)
             if rec.kind == "rect":
-                i = mi.UInt32(dr.clip(mi.Int32(dr.floor(si.uv.x * rec.ku)), 0, rec.ku - 1))
-                j = mi.UInt32(dr.clip(mi.Int32(dr.floor(si.uv.y * rec.kv)), 0, rec.kv - 1))
+                ku, kv = rec.ku * s, rec.kv * s
+                i = mi.UInt32(dr.clip(mi.Int32(dr.floor(si.uv.x * ku)), 0, ku - 1))
+                j = mi.UInt32(dr.clip(mi.Int32(dr.floor(si.uv.y * kv)), 0, kv - 1))
                 k = hi | (mi.UInt64(i) << 17) | (mi.UInt64(j) << 1)
-                a = mi.Float(rec.area / (rec.ku * rec.kv))
+                a = mi.Float(rec.area / (ku * kv))
             else:
                 prim = si.prim_index
-                K = dr.gather(mi.UInt32, rec.k_tri, prim, is_r)
+                K = dr.gather(mi.UInt32, rec.k_tri, prim, is_r) * s
                 Kf = mi.Float(K)
                 fi, fj = prim_uv.x * Kf, prim_uv.y * Kf
                 i = dr.minimum(mi.UInt32(dr.maximum(dr.floor(fi), 0.0)), K - 1)
@@ -140,7 +148,7 @@ class CausticMap:
                 upper = (fi - mi.Float(i)) + (fj - mi.Float(j)) > 1.0
                 k = hi | (mi.UInt64(prim) << 33) | (mi.UInt64(i) << 17) | (mi.UInt64(j) << 1) | \
                     dr.select(upper, mi.UInt64(1), mi.UInt64(0))
-                a = dr.gather(mi.Float, rec.cell_area_tri, prim, is_r)
+                a = dr.gather(mi.Float, rec.cell_area_tri, prim, is_r) / float(s * s)
             key = dr.select(is_r, k, key)
             area = dr.select(is_r, a, area)
             ok |= is_r
@@ -161,16 +169,34 @@ class CausticMap:
         return hit
 
     def irradiance(self, si, prim_uv, active):
-        """E_c at the receiver point *si* (0 off the receivers or in cells no photon reached)."""
+        """E_c at the receiver point *si* (0 off the receivers or where no photon came).
+
+        A cell is split into its four children of the next level where it holds at least
+        4 · :data:`MIN_PHOTONS` photons (so each child holds about ≥ MIN_PHOTONS). The decision
+        is the parent's, shared by all its children, so the children's estimates integrate to
+        the parent's: the refinement moves no light, it only sharpens where photons are dense.
+        """
         mi, dr = _md()
-        key, _, ok = self.cell_key(si, prim_uv, active)
         n = dr.width(self.keys)
+        E = mi.Color3f(0.0)
         if n == 0:
-            return mi.Color3f(0.0), mi.Bool(False)
-        idx = dr.binary_search(0, n - 1, lambda i: dr.gather(mi.UInt64, self.keys, i, ok) < key)
-        found = ok & (dr.gather(mi.UInt64, self.keys, idx, ok) == key)
-        E = dr.gather(mi.Color3f, self.values, idx, found)
-        return dr.select(found, E, 0.0), found
+            return E, mi.Bool(False)
+        refine = mi.Bool(active)
+        found0 = mi.Bool(False)
+        parent = mi.UInt32(0)
+        for level in range(LEVELS):
+            if level > 0:
+                refine &= parent >= 4 * MIN_PHOTONS
+            key, _, ok = self.cell_key(si, prim_uv, refine, level)
+            idx = dr.binary_search(0, n - 1, lambda i: dr.gather(mi.UInt64, self.keys, i, ok) < key)
+            found = ok & (dr.gather(mi.UInt64, self.keys, idx, ok) == key)
+            v = dr.gather(mi.Color3f, self.values, idx, found)
+            E = dr.select(refine, dr.select(found, v, 0.0), E)
+            parent = dr.select(found, dr.gather(mi.UInt32, self.counts, idx, found), 0)
+            if level == 0:
+                found0 = found
+                refine &= found
+        return E, found0
 
     def radiance(self, si, prim_uv, bsdf, active):
         """ρ(x) E_c(x) / π toward ``si.wi`` (the Lambertian receiver's reflected caustic light)."""
@@ -195,19 +221,19 @@ def _receiver(shape, h: float) -> Receiver | None:
         M = np.array(mi.traverse(shape)["to_world"].matrix, dtype=np.float64).reshape(4, 4)
         du, dv = 2.0 * M[:3, 0], 2.0 * M[:3, 1]          # local [-1, 1]² ↔ uv ∈ [0, 1]²
         lu, lv = float(np.linalg.norm(du)), float(np.linalg.norm(dv))
-        ku = int(min(max(math.ceil(lu / h), 1), 1 << 15))
-        kv = int(min(max(math.ceil(lv / h), 1), 1 << 15))
+        ku = int(min(max(math.ceil(lu / h), 1), 1 << 13))      # ≤ 2^15 cells a side at the finest level
+        kv = int(min(max(math.ceil(lv / h), 1), 1 << 13))
         return Receiver(shape, "rect", area=float(np.linalg.norm(np.cross(du, dv))), ku=ku, kv=kv)
     if shape.is_mesh() and st == int(mi.ShapeType.Mesh):
         p = mi.traverse(shape)
         V = np.array(p["vertex_positions"], dtype=np.float64).reshape(-1, 3)
         F = np.array(p["faces"], dtype=np.int64).reshape(-1, 3)
-        if len(F) >= (1 << 25):
+        if len(F) >= (1 << 24):
             return None
         a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
         edge = np.max([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1),
                        np.linalg.norm(a - c, axis=1)], axis=0)
-        K = np.clip(np.ceil(edge / h), 1, 1 << 15).astype(np.uint32)
+        K = np.clip(np.ceil(edge / h), 1, 1 << 13).astype(np.uint32)
         area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
         return Receiver(shape, "mesh", k_tri=mi.UInt32(K), cell_area_tri=mi.Float(area / K.astype(np.float64) ** 2))
     return None
@@ -245,9 +271,11 @@ def build_caustic_map(scene, lookup, specular: list, receivers: list, n_photons:
         k, e, ok = _trace_batch(scene, cmap, spheres, total, far, n, n_photons, seed, b, max_chain)
         dr.eval(k, e, ok)          # one kernel for all outputs
         ok = np.array(ok, dtype=bool)
-        keys.append(np.array(k, dtype=np.uint64)[ok])
-        vals.append(np.stack([np.array(e.x, dtype=np.float64), np.array(e.y, dtype=np.float64),
-                              np.array(e.z, dtype=np.float64)], axis=1)[ok])
+        e0 = np.stack([np.array(e.x, dtype=np.float64), np.array(e.y, dtype=np.float64),
+                       np.array(e.z, dtype=np.float64)], axis=1)[ok]
+        for level, kl in enumerate(k):       # a level-l cell has 1/4^l of the area
+            keys.append(np.array(kl, dtype=np.uint64)[ok])
+            vals.append(e0 * float(4 ** level))
         done += n
         b += 1
     K = np.concatenate(keys)
@@ -255,9 +283,11 @@ def build_caustic_map(scene, lookup, specular: list, receivers: list, n_photons:
     uniq, inv = np.unique(K, return_inverse=True)
     sums = np.stack([np.bincount(inv, weights=Vv[:, c], minlength=len(uniq)) for c in range(3)], axis=1)
     cmap.keys = mi.UInt64(uniq)
+    cmap.counts = mi.UInt32(np.bincount(inv, minlength=len(uniq)).astype(np.uint32))
     cmap.values = mi.Color3f(*(sums[:, c].astype(np.float32) for c in range(3)))
-    cmap.n_deposited = int(len(K))
-    cmap.power = _deposited_power(cmap, K, Vv)
+    level0 = ((K >> np.uint64(57)) & np.uint64(3)) == 0
+    cmap.n_deposited = int(level0.sum())
+    cmap.power = _deposited_power(cmap, K[level0], Vv[level0])
     cmap.seconds = time.perf_counter() - t0
     return cmap
 
@@ -265,14 +295,14 @@ def build_caustic_map(scene, lookup, specular: list, receivers: list, n_photons:
 def _deposited_power(cmap, K, V) -> np.ndarray:
     """Σ E_c A_c: the flux (W, RGB) the photons left on the receivers (for checks and reports)."""
     mi, _ = _md()
-    rid = (K >> np.uint64(58)).astype(np.int64) - 1
+    rid = (K >> np.uint64(59)).astype(np.int64) - 1
     area = np.zeros(len(K))
     for r, rec in enumerate(cmap.receivers):
         sel = rid == r
         if rec.kind == "rect":
             area[sel] = rec.area / (rec.ku * rec.kv)
         else:
-            prim = ((K[sel] >> np.uint64(33)) & np.uint64((1 << 25) - 1)).astype(np.int64)
+            prim = ((K[sel] >> np.uint64(33)) & np.uint64((1 << 24) - 1)).astype(np.int64)
             area[sel] = np.array(rec.cell_area_tri, dtype=np.float64)[prim]
     return (V * area[:, None]).sum(axis=0)
 
@@ -336,6 +366,8 @@ def _transport_loop(scene, cmap, ray, throughput, active, rng, max_chain):
     key = mi.UInt64(0)
     E = mi.Color3f(0.0)
     deposited = mi.Bool(False)
+    key1 = mi.UInt64(0)        # the same point's cells at the finer levels (LEVELS = 3)
+    key2 = mi.UInt64(0)
     while dr.hint(active, include=[rng], label="caustic photons"):
         pi = scene.ray_intersect_preliminary(ray, coherent=False, active=active)
         si = pi.compute_surface_interaction(ray, mi.RayFlags.All, active)
@@ -348,6 +380,8 @@ def _transport_loop(scene, cmap, ray, throughput, active, rng, max_chain):
         key = dr.select(land, k, key)
         E = dr.select(land, mi.Color3f(beta.x, beta.y, beta.z) / area, E)
         deposited |= land
+        key1 = dr.select(land, cmap.cell_key(si, pi.prim_uv, land, 1)[0], key1)
+        key2 = dr.select(land, cmap.cell_key(si, pi.prim_uv, land, 2)[0], key2)
         go = spec & (chain < max_chain)
         bsdf = si.bsdf(ray)
         bs, bw = bsdf.sample(ctx, si, rng.next_float32(), mi.Point2f(rng.next_float32(), rng.next_float32()), go)
@@ -355,4 +389,17 @@ def _transport_loop(scene, cmap, ray, throughput, active, rng, max_chain):
         ray = si.spawn_ray(si.to_world(bs.wo))
         chain += 1
         active = go & (dr.max(bw) > 0.0)
-    return key, E, deposited
+    return [key, key1, key2], E, deposited
+
+
+def irradiance_along(scene, cmap: CausticMap, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """E_c (N, 3) where the rays ``origins + t directions`` (N×3 arrays) first meet a receiver
+    (0 where they meet none, or a cell no photon reached): the caustic map read back for checks."""
+    mi, dr = _md()
+    o = np.asarray(origins, np.float32)
+    d = np.asarray(directions, np.float32)
+    ray = mi.Ray3f(mi.Point3f(*o.T), mi.Vector3f(*d.T))
+    pi = scene.ray_intersect_preliminary(ray)
+    si = pi.compute_surface_interaction(ray, mi.RayFlags.All)
+    E, _ = cmap.irradiance(si, pi.prim_uv, si.is_valid())
+    return np.stack([np.array(E.x), np.array(E.y), np.array(E.z)], axis=1)
