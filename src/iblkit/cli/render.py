@@ -35,6 +35,13 @@ def register(subparsers) -> None:
     p.add_argument("--aov", default="", help="comma-separated AOVs to write next to --out: "
                                              "albedo,normal,depth,mask")
     p.add_argument("--preview", default=None, help="also write a tone-mapped PNG preview here")
+    p.add_argument("--caustics", choices=("auto", "photon", "path", "off"), default=None,
+                   help="sun caustics: photon = a photon pass from the disk lights, path = plain path tracing, "
+                        "off = specular after diffuse absorbs (Cycles' caustic filter); default: the scene's "
+                        "render.caustics (auto: photon when there are a sun and mirror/glass objects)")
+    p.add_argument("--denoise", action="store_true",
+                   help="denoise the final image with Intel Open Image Denoise (albedo and normal AOVs as guides; "
+                        "biased, off by default; needs pip install pyoidn)")
     add_output_flags(p)
     p.set_defaults(func=run)
 
@@ -53,13 +60,22 @@ def run(args) -> int:
         if target is not None and str(Path(target).resolve()) in inputs:
             raise IblkitError("refusing to overwrite an input of the scene", path=target,
                               hint="write the render somewhere else")
-    res = render(scene, spp=args.spp, seed=args.seed, aovs=aovs, time_budget=args.time,
-                 max_depth=args.max_depth)
+    if getattr(args, "caustics", None):
+        scene.spec["render"]["caustics"] = args.caustics
+    denoise = getattr(args, "denoise", False)
+    res = render(scene, spp=args.spp, seed=args.seed, time_budget=args.time, max_depth=args.max_depth,
+                 aovs=tuple(dict.fromkeys(aovs + (("albedo", "normal") if denoise else ()))))
+    if denoise:
+        from iblkit.render.denoise import denoise_oidn
+        res.image = denoise_oidn(res.image, res.aovs["albedo"], res.aovs["normal"])
+        added = {"albedo", "normal"} - set(aovs)          # guides asked for the denoiser only
+        res.aovs = {k: v for k, v in res.aovs.items() if k not in added}
     written = write_render(res, out, preview=args.preview, aovs=bool(aovs))
     h, w = res.image.shape[:2]
     summary = {"out": str(out), "files": written, "width": w, "height": h, "spp": res.spp, "seed": res.seed,
                "passes": res.passes, "seconds": round(res.seconds, 3),
                "samples_per_second": round(res.samples_per_second), "variant": res.variant,
-               "mean_radiance": res.image.reshape(-1, 3).mean(axis=0).tolist()}
+               "mean_radiance": res.image.reshape(-1, 3).mean(axis=0).tolist(), "denoised": bool(denoise),
+               "caustics": scene.spec["render"]["caustics"]}
     report(args, summary, f"wrote {out} ({w}×{h}, {res.spp} spp, {res.seconds:.1f} s, {res.variant})")
     return 0
