@@ -13,10 +13,8 @@ F = 8  # 80×45: plumbing and error paths, not accuracy (test_sun_dev.py does th
 
 
 @pytest.fixture(scope="module")
-def inputs(shared_data, tmp_path_factory):
-    shoot = shared_data / "synthetic" / "sun-dev"
-    if not shoot.is_dir():
-        pytest.skip("sun-dev shoot not found")
+def inputs(shared_data, require_data, tmp_path_factory):
+    shoot = require_data(shared_data / "synthetic" / "sun-dev", "the sun-dev shoot")
     from iblkit.composite.metrics import box_downsample
     from iblkit.io import read_image, write_image
     d = tmp_path_factory.mktemp("composite_inputs")
@@ -181,7 +179,7 @@ def test_world_frame_sun_json_is_not_rotated_twice(inputs, tmp_path):
     """A sun.json written by `iblkit sun --rotate` is in the world frame already (it says so): with the
     same rotation on the probe, the composite's sun is the probe-frame sun rotated once."""
     from iblkit.composite import scene_from_dict
-    from iblkit.sun import rotation_matrix
+    from iblkit.probe import as_rotation as rotation_matrix
     d, shoot, scene, light = inputs
     R = rotation_matrix("35")
     sun_w = dict(light.sun, direction=(R @ np.asarray(light.sun["direction"])).tolist(), frame="world",

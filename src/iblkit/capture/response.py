@@ -69,13 +69,6 @@ class Response:
         return bool(np.all(np.diff(self.exposure, axis=1) >= 0))
 
 
-def linear_response(max_code: float, channels: int = 3, levels: int = 256) -> Response:
-    """The identity response f⁻¹(z) = z (normalised to 1 at the middle code)."""
-    z = np.linspace(0.0, max_code, levels)
-    x = z / z[levels // 2]
-    return Response(np.tile(x, (channels, 1)), float(max_code), "linear")
-
-
 # ---------------------------------------------------------------------------
 # weights
 
@@ -94,7 +87,8 @@ def weight_robertson(z, z_min: float, z_max: float):
     z_min and z_max (h = half range, m = middle); 1 at the middle.
 
     The plain Gaussian is exp(−4) ≈ 0.018 at both ends, i.e. it still trusts
-    clipped pixels (OpenCV bug #24966); the shift removes that.
+    clipped pixels (OpenCV's bug report "HDR MergeRobertson: weights should be
+    0 at limits"); the shift removes that.
     """
     z = np.asarray(z, dtype=np.float64)
     m = 0.5 * (z_min + z_max)
