@@ -245,7 +245,7 @@ def build_mitsuba_scene(scene, aovs=()):
     shapes, flags = shape_entries(mi, scene)
     d.update(shapes)
     mscene = _load_scene(mi, d, scene)
-    return mscene, _integrator(mi, mscene, cfg, flags, has_env=bool(env_entry)), flags["names"]
+    return mscene, _integrator(mi, mscene, cfg, flags, has_env=bool(env_entry), spec=spec), flags["names"]
 
 
 def sensor_dict(mi, cam: dict) -> dict:
@@ -439,7 +439,7 @@ def _load_scene(mi, d: dict, scene):
     return mscene
 
 
-def _integrator(mi, mscene, cfg, flags: dict, has_env: bool):
+def _integrator(mi, mscene, cfg, flags: dict, has_env: bool, spec: dict):
     """The ``iblpath`` integrator for *mscene*, with the shape sets it treats specially."""
     shapes = {s.id(): s for s in mscene.shapes()}
     names = flags["names"]
