@@ -111,7 +111,7 @@ def time_to_rmse(budget: float):
     return ratio
 
 
-def xcheck(spp: int):
+def xcheck(spp: int, modes=("photon", "path")):
     from iblkit.io import read_image
     from iblkit.render import load_scene, render
     from iblkit.render.xcheck import block_means, luminance
@@ -120,7 +120,7 @@ def xcheck(spp: int):
     sig = read_image(XCHECK / "cycles_render_sigma.exr").astype(np.float64)
     mask = read_image(XCHECK / "sun_caustic_mask.png", channels=1)[..., 0] > 0.5
     rows = []
-    for mode in ("photon", "path"):
+    for mode in modes:
         sc.spec["render"]["caustics"] = mode
         t = time.perf_counter()
         a, b = (render(sc, spp=spp, seed=s, aovs=()).image.astype(np.float64) for s in (1, 2))
@@ -151,10 +151,13 @@ def main(argv=None):
     ap.add_argument("--xcheck-spp", type=int, default=512)
     ap.add_argument("--skip-xcheck", action="store_true")
     ap.add_argument("--budget", type=float, default=300.0, help="seconds path tracing alone may take")
+    ap.add_argument("--xcheck-modes", default="photon,path", help="caustics modes rendered on render-xcheck")
+    ap.add_argument("--skip-rmse", action="store_true")
     a = ap.parse_args(argv)
-    time_to_rmse(a.budget)
+    if not a.skip_rmse:
+        time_to_rmse(a.budget)
     if not a.skip_xcheck:
-        xcheck(a.xcheck_spp)
+        xcheck(a.xcheck_spp, tuple(a.xcheck_modes.split(",")))
 
 
 if __name__ == "__main__":
