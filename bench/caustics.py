@@ -16,6 +16,8 @@
    4×4 blocks whose Cycles block σ (cycles_render_sigma.exr) ≤ 5 % of the value: none off by
    more than 25 %; our median per-pixel noise (|A − B|/√2 over the mean) inside
    sun_caustic_mask.png < 10 %. ``--xcheck-spp`` lowers the count for a quick look.
+3. Denoising: render-xcheck at 64 spp, RMSE against Cycles' 4096-spp render with and without
+   OIDN (target ≥ 4× lower).
 
 Run: ``python bench/caustics.py [--xcheck-spp 512] [--skip-xcheck] [--budget 300]``.
 """
@@ -146,6 +148,30 @@ def xcheck(spp: int, modes=("photon", "path")):
                  "worst kept block", "median noise in mask", "mask sum ours/Cycles"], rows)
 
 
+def denoise_xcheck(spp: int = 64):
+    """RMSE against Cycles' 4096-spp render, with and without OIDN (``--denoise``)."""
+    from iblkit.io import read_image
+    from iblkit.render import load_scene, render
+    from iblkit.render.denoise import denoise_oidn
+    from iblkit.render.xcheck import luminance
+    sc = load_scene(XCHECK / "scene.json")
+    ref = read_image(XCHECK / "cycles_render.exr").astype(np.float64)
+    mask = read_image(XCHECK / "sun_caustic_mask.png", channels=1)[..., 0] > 0.5
+    res = render(sc, spp=spp, seed=1, aovs=("albedo", "normal"))
+    t = time.perf_counter()
+    den = denoise_oidn(res.image, res.aovs["albedo"], res.aovs["normal"]).astype(np.float64)
+    dt = time.perf_counter() - t
+    rows = []
+    for name, img in (("render", res.image.astype(np.float64)), ("render --denoise", den)):
+        d = luminance(img) - luminance(ref)
+        rows.append([name, f"{np.sqrt(np.mean(d[~mask] ** 2)) / luminance(ref)[~mask].mean():.4f}",
+                     f"{np.sqrt(np.mean(d ** 2)) / luminance(ref).mean():.4f}"])
+    ratio = float(rows[0][1]) / float(rows[1][1])
+    rows.append(["ratio (target ≥ 4)", f"{ratio:.2f}", f"{float(rows[0][2]) / float(rows[1][2]):.2f}"])
+    print_table(f"OIDN on render-xcheck at {spp} spp vs Cycles 4096 spp (luminance RMSE / mean; denoise {dt:.1f} s)",
+                ["image", "outside caustic mask", "whole frame"], rows)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--xcheck-spp", type=int, default=512)
@@ -153,11 +179,14 @@ def main(argv=None):
     ap.add_argument("--budget", type=float, default=300.0, help="seconds path tracing alone may take")
     ap.add_argument("--xcheck-modes", default="photon,path", help="caustics modes rendered on render-xcheck")
     ap.add_argument("--skip-rmse", action="store_true")
+    ap.add_argument("--skip-denoise", action="store_true")
     a = ap.parse_args(argv)
     if not a.skip_rmse:
         time_to_rmse(a.budget)
     if not a.skip_xcheck:
         xcheck(a.xcheck_spp, tuple(a.xcheck_modes.split(",")))
+    if not a.skip_denoise:
+        denoise_xcheck()
 
 
 if __name__ == "__main__":
