@@ -27,10 +27,10 @@ and it is deposited at the first non-specular surface, if that is a *receiver*: 
 
 **Density estimation (receiver-space splatting).** Each receiver is cut into cells of edge
 ≈ h: a rectangle into a K_u × K_v grid of its (u, v) parameterisation, a mesh triangle of
-longest edge ℓ into K² congruent sub-triangles, K = ⌈ℓ / h⌉ (the standard midpoint subdivision
-of barycentric space: cell (i, j, upper) with i = ⌊b₁K⌋, j = ⌊b₂K⌋, upper = frac(b₁K) +
+longest edge ℓ into K² congruent sub-triangles, K = ⌈ℓ / h⌉ (the midpoint subdivision of
+barycentric space: cell (i, j, upper) with i = ⌊b₁K⌋, j = ⌊b₂K⌋, upper = frac(b₁K) +
 frac(b₂K) > 1), so every cell's area A_c = A_triangle / K² is known exactly and the cells
-tile the surface without UV overlaps. The estimate of the mean irradiance over a cell is
+tile the surface whatever its UVs. The estimate of the mean irradiance over a cell is
 
     E_c = Σ_{photons in c} Φ_i / A_c           (W m⁻²)
 
@@ -38,10 +38,14 @@ and the radiance the path tracer adds at a receiver vertex x with reflectance ρ
 ρ(x) E_c(x) / π. The cell edge shrinks with the photon count,
 h = √(ΣA · 256 / N₀) · (N₀ / N)^{1/6} with N₀ = 2²², the rate that balances the blur bias
 (∝ h²) against the variance (∝ 1 / (N h²)) as in progressive photon mapping (Hachisuka,
-Ogaki & Jensen 2008; Knaus & Zwicker 2011), so the estimate is consistent.
+Ogaki & Jensen 2008; Knaus & Zwicker 2011), so the estimate is consistent. Focused
+caustics are far denser than that average, so there are :data:`LEVELS` = 3 nested levels
+(edges h, h/2, h/4, each cell split into four): a cell is replaced by its children where
+it holds ≥ 4 · :data:`MIN_PHOTONS` photons. The parent decides for all its children, so
+they integrate to the parent's estimate and the refinement moves no light.
 
-The cells with photons are kept as a sorted table of 64-bit keys (receiver, triangle, cell)
-and looked up by binary search (:func:`drjit.binary_search`).
+Cells with photons are kept as a sorted table of 64-bit keys (receiver, level, triangle,
+cell) with their E_c and photon counts, looked up by binary search (:func:`drjit.binary_search`).
 
 **No double counting.** With the pass on, the integrator leaves out exactly the paths it
 covers: a disk light found — by a BSDF sample leaving the chain or by a light sample at a
@@ -264,20 +268,20 @@ def build_caustic_map(scene, lookup, specular: list, receivers: list, n_photons:
         return cmap
     bb = scene.bbox()
     far = float(np.linalg.norm(np.array(bb.max) - np.array(bb.min))) + 1.0
+    from iblkit import progress
     keys, vals = [], []
-    done, b = 0, 0
-    while done < n_photons:
-        n = min(BATCH, n_photons - done)
-        k, e, ok = _trace_batch(scene, cmap, spheres, total, far, n, n_photons, seed, b, max_chain)
-        dr.eval(k, e, ok)          # one kernel for all outputs
-        ok = np.array(ok, dtype=bool)
-        e0 = np.stack([np.array(e.x, dtype=np.float64), np.array(e.y, dtype=np.float64),
-                       np.array(e.z, dtype=np.float64)], axis=1)[ok]
-        for level, kl in enumerate(k):       # a level-l cell has 1/4^l of the area
-            keys.append(np.array(kl, dtype=np.uint64)[ok])
-            vals.append(e0 * float(4 ** level))
-        done += n
-        b += 1
+    with progress.bar(total=int(n_photons), desc="caustic photons", unit="photon") as bar:
+        for b, done in enumerate(range(0, int(n_photons), BATCH)):
+            n = min(BATCH, int(n_photons) - done)
+            k, e, ok = _trace_batch(scene, cmap, spheres, total, far, n, n_photons, seed, b, max_chain)
+            dr.eval(k, e, ok)          # one kernel for all outputs
+            ok = np.array(ok, dtype=bool)
+            e0 = np.stack([np.array(e.x, dtype=np.float64), np.array(e.y, dtype=np.float64),
+                           np.array(e.z, dtype=np.float64)], axis=1)[ok]
+            for level, kl in enumerate(k):       # a level-l cell has 1/4^l of the area
+                keys.append(np.array(kl, dtype=np.uint64)[ok])
+                vals.append(e0 * float(4 ** level))
+            bar.update(n)
     K = np.concatenate(keys)
     Vv = np.concatenate(vals)
     uniq, inv = np.unique(K, return_inverse=True)
