@@ -192,7 +192,7 @@ def test_cli_debevec_with_response_files_and_align(tmp_path, capsys):
         write_image(tmp_path / f"j{k}.png", v)
         paths.append(str(tmp_path / f"j{k}.png"))
     rc = main(["assemble", *paths, "--times", "1,1/4,1/16,1/64", "--out", str(tmp_path / "o.hdr"), "--align",
-               "--save-response", str(tmp_path / "r.json"), "--plot-response", str(tmp_path / "r.png"), "--json"])
+               "--response", "debevec", "--save-response", str(tmp_path / "r.json"), "--plot-response", str(tmp_path / "r.png"), "--json"])
     s = json.loads(capsys.readouterr().out)
     assert rc == 0 and s["method"] == "debevec1997"
     assert np.abs(np.array(s["offsets"])).max() <= 1  # a registered stack: MTB finds ≤ 1 px (clipped frames)
@@ -248,7 +248,7 @@ def test_cli_calibrate_refuses_8bit_and_reads_16bit_linear(tmp_path, capsys):
     assert rc == 0 and np.allclose(json.loads(capsys.readouterr().out)["value"], [0.632, 0.647, 0.653], atol=1e-4)
 
 
-@pytest.mark.parametrize("opts,needle", [(["--lambda", "-1"], "λ must be"), (["--lambda", "nan"], "λ must be"),
+@pytest.mark.parametrize("opts,needle", [(["--lambda", "-1"], "--lambda"), (["--lambda", "nan"], "--lambda"),
                                          (["--samples", "100"], "cannot determine"),
                                          (["--saturation", "300"], "above the frame's largest code value 255")])
 def test_bad_response_options(tmp_path, capsys, opts, needle):
