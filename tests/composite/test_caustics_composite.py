@@ -18,11 +18,15 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from _fixtures import downsampled_scene, truth_lighting
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "render"))   # the numpy tracer lives there
 
 F, SPP = 4, 64
 C, R = np.array([0.9, 0.25, 0.8]), 0.25
@@ -48,6 +52,7 @@ def runs(shoot):
     lighting = truth_lighting(shoot)
     out = {m: composite_scene(_scene(shoot, lighting, m), None, spp=SPP, figure=False)
            for m in ("auto", "off")}
+    out["denoised"] = composite_scene(_scene(shoot, lighting, "auto"), None, spp=SPP, figure=False, denoise=True)
     return lighting, out
 
 
@@ -79,7 +84,7 @@ def _footprint_reference(shoot, E_map, ext, bins, S=4):
 
 
 def test_glass_caustic_in_composite_matches_numpy_reference(shoot, runs):
-    from _numpy_caustics import sphere_caustic
+    from _numpy_caustics import sphere_caustic  # noqa: E402
     from iblkit.composite.pipeline import _local_scene
     from iblkit.composite.renders import RenderSettings, local_scene_objects, render_local_scene
     lighting, res = runs
@@ -119,8 +124,15 @@ def test_glass_caustic_in_composite_matches_numpy_reference(shoot, runs):
 
 
 def test_plate_reproduced_where_objects_have_no_effect(runs):
+    from iblkit.composite.differential import render_difference
     _, res = runs
-    ph = res["auto"]
-    same = (ph.render_with == ph.render_without).all(-1)
-    assert same.mean() > 0.5
-    assert np.array_equal(ph.composite[same], ph.plate[same])
+    ph, dn = res["auto"], res["denoised"]
+    none = (render_difference(ph.render_with, ph.render_without) == 0).all(-1) & (ph.object_mask <= 0)
+    assert none.mean() > 0.3
+    assert np.array_equal(ph.composite[none], ph.plate[none])
+    # denoised (its renders also take the albedo and normal AOVs: other kernels, other rounding):
+    # where the objects have no effect still the plate bit for bit, and the rest changed
+    none_dn = (render_difference(dn.render_with, dn.render_without) == 0).all(-1) & (dn.object_mask <= 0)
+    assert dn.stats["denoised"] and none_dn.mean() > 0.3
+    assert np.array_equal(dn.composite[none_dn], dn.plate[none_dn])
+    assert np.mean(dn.composite[~none_dn] != ph.composite[~none_dn]) > 0.5

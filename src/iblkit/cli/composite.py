@@ -43,8 +43,14 @@ def register(subparsers) -> None:
     p.add_argument("--downsample", type=_args.integer(1, 64), default=1,
                    help="composite at 1/N of the plate's resolution (quick previews), 1 … 64")
     p.add_argument("--keep-fireflies", action="store_true",
-                   help="keep unconverged caustic fireflies on the local scene (the plain unbiased estimate); "
-                        "by default a pixel whose two sample halves disagree by > 3× takes the dimmer half")
+                   help="never apply the dimmer-half rule (the plain unbiased estimate; the default whenever "
+                        "the caustic pass is on)")
+    p.add_argument("--take-dimmer-half", action="store_true",
+                   help="where a local-scene pixel's two sample halves differ by > 3×, take the dimmer half "
+                        "(biased: removes caustics found by rare paths; default only without the caustic pass)")
+    p.add_argument("--denoise", action="store_true",
+                   help="denoise the objects' effect with Intel Open Image Denoise (pixels the objects do not "
+                        "affect keep the plate exactly; off by default; needs pip install pyoidn)")
     p.add_argument("--max-albedo-violation", type=_args.real(0, 1), default=0.2, metavar="F",
                    help="refuse (exit 3) when more than this fraction (0 … 1) of the local scene has albedo > 1 "
                         "(default 0.2)")
@@ -115,7 +121,7 @@ def _run(args) -> int:
                                   albedo_spp=args.albedo_spp, seed=args.seed or 0, max_depth=args.max_depth,
                                   downsample=args.downsample, vanishing=args.vanishing,
                                   max_albedo_violation=args.max_albedo_violation,
-                                  suppress_fireflies=not args.keep_fireflies)
+                                  take_dimmer_half=_dimmer_half(args), denoise=args.denoise)
         else:
             overrides = {k: v for k, v in (("seed", args.seed), ("max_depth", args.max_depth),
                                            ("albedo_spp", args.albedo_spp)) if v is not None}
@@ -123,7 +129,8 @@ def _run(args) -> int:
                                        albedo_iterations=args.albedo_iterations, points=args.points,
                                        downsample=args.downsample, vanishing=args.vanishing,
                                        max_albedo_violation=args.max_albedo_violation,
-                                       suppress_fireflies=not args.keep_fireflies, **overrides)
+                                       take_dimmer_half=_dimmer_half(args), denoise=args.denoise,
+                                       **overrides)
     s = res.summary()
     a = res.albedo_range
     line = (f"composite ({res.mode}, {res.spp} spp) → {res.outputs.get('composite')}\n"
@@ -146,3 +153,10 @@ def _run(args) -> int:
         for w in res.warnings:
             print(f"iblkit composite: warning: {w}", file=sys.stderr)
     return 0
+
+
+def _dimmer_half(args):
+    """--take-dimmer-half → True, --keep-fireflies → False, neither → the pipeline's default."""
+    if args.take_dimmer_half and args.keep_fireflies:
+        raise IblkitError("--take-dimmer-half and --keep-fireflies contradict each other", hint="give one")
+    return True if args.take_dimmer_half else (False if args.keep_fireflies else None)

@@ -86,7 +86,8 @@ class CompositeResult:
 def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None, *, spp: int = 256,
                     mode: str = "differential", albedo_iterations: int = 0, albedo_spp: int | None = None,
                     albedo_seed: int | None = None, max_albedo_violation: float = 0.2,
-                    figure: bool = True, suppress_fireflies: bool = True) -> CompositeResult:
+                    figure: bool = True, take_dimmer_half: bool | None = None,
+                    denoise: bool = False) -> CompositeResult:
     """Composite the objects of *cs* into its plate; write the outputs to *out_dir* when given.
 
     spp : samples per pixel of the final renders (and of the albedo render
@@ -96,8 +97,12 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         so that all renders share their random numbers (see :mod:`iblkit.composite.renders`).
     max_albedo_violation : largest fraction of local-scene pixels allowed to
         have albedo > 1 before the composite is refused (exit 3).
-    suppress_fireflies : take unconverged caustic fireflies out of the local scene
-        (:func:`firefly_free`); False keeps the plain unbiased estimate.
+    take_dimmer_half : on the local scene, where a pixel's two sample halves differ by more
+        than 3×, take the dimmer half (:func:`firefly_free`: biased, it removes caustics found
+        by rare paths). Default (None): only when the render has no caustic pass (render.caustics
+        resolves to other than "photon"); the pixels it changed are counted and warned about.
+    denoise : denoise the objects' effect on the plate with OIDN (render.denoise), albedo and
+        normal AOVs as guides; pixels the objects do not affect keep the plate exactly.
     """
     _check_options(mode, spp, albedo_iterations, albedo_spp)
     t0 = time.perf_counter()
@@ -127,19 +132,29 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
     rho_tex = np.where(cover[..., None] > 0, np.maximum(albedo, 0.0), 0.0).astype(np.float32)
     local_objs = local_scene_objects(meshes, rho_tex, plate)
     t = time.perf_counter()
-    without = render_local_scene(cs.camera, cs.lighting, local_objs, [], settings)
+    aovs = ("mask", "albedo", "normal") if denoise else ("mask",)
+    without = render_local_scene(cs.camera, cs.lighting, local_objs, [], settings, aovs=aovs)
     timings["render_without_s"] = time.perf_counter() - t
     t = time.perf_counter()
-    with_ = render_local_scene(cs.camera, cs.lighting, local_objs, cs.objects, settings)
+    with_ = render_local_scene(cs.camera, cs.lighting, local_objs, cs.objects, settings, aovs=aovs)
     timings["render_with_s"] = time.perf_counter() - t
     object_mask, local_cov = _coverages(with_, without, len(local_objs), plate.shape[:2])
 
     # 5. the composite, and its own noise estimate from the two sample halves
-    R1, R0, n_fire = _fireflies_out(with_, without, object_mask) if suppress_fireflies else \
+    if take_dimmer_half is None:
+        take_dimmer_half = not _caustic_pass_on(cs)
+    R1, R0, n_fire = _fireflies_out(with_, without, object_mask) if take_dimmer_half else \
         (with_.image, without.image, 0)
     comp, relnoise = _composite(mode, plate, with_, without, R1, R0, object_mask, local_cov)
+    if n_fire:
+        warns.append(f"the dimmer-half rule changed {n_fire} local-scene pixels (biased: it takes out caustics "
+                     "found by rare paths)")
+    if denoise:
+        comp = _denoised(mode, plate, with_, without, R1, R0, object_mask, local_cov, comp)
 
     stats = _stats(cs, comp, plate, R0, cover, albedo, object_mask, relnoise, timings, n_fire, sun_in_env)
+    stats["dimmer_half"], stats["dimmer_half_pixels"] = bool(take_dimmer_half), int(n_fire)
+    stats["denoised"] = bool(denoise)
     timings["total_s"] = time.perf_counter() - t0
     res = CompositeResult(comp, mode, plate, albedo, irradiance, cover, local_cov, object_mask, R1, R0, rng,
                           cs.camera, cs.camera_solve, int(spp), int(albedo_iterations), stats, warns,
@@ -197,6 +212,25 @@ def _coverages(with_: HalfRenders, without: HalfRenders, nloc: int, hw) -> tuple
     return object_mask, local_cov
 
 
+def _caustic_pass_on(cs: CompositeScene) -> bool:
+    """True when the with-objects render has the caustic pass (render.caustics.caustic_pass_applies)."""
+    from iblkit.render.caustics import caustic_pass_applies
+    has_disk = cs.lighting.sun is not None or bool(cs.lighting.lights)
+    return caustic_pass_applies(cs.caustics, has_disk, [o.get("material") for o in cs.objects])
+
+
+def _denoised(mode, plate, with_, without, R1, R0, object_mask, local_cov, comp):
+    """The composite from OIDN-denoised renders, only where the objects change the render: elsewhere
+    (:func:`render_difference` = 0, no coverage) the composite stays the plate, exactly as without."""
+    from iblkit.render.denoise import denoise_oidn
+    D1 = denoise_oidn(np.maximum(R1, 0.0), with_.aovs["albedo"], with_.aovs["normal"])
+    D0 = denoise_oidn(np.maximum(R0, 0.0), without.aovs["albedo"], without.aovs["normal"])
+    from iblkit.composite.differential import render_difference
+    affected = (render_difference(R1, R0) != 0).any(-1) | (object_mask > 0)
+    dn, _ = _composite(mode, plate, with_, without, D1, D0, object_mask, local_cov)
+    return np.where(affected[..., None], dn, comp).astype(np.float32)
+
+
 def _fireflies_out(with_: HalfRenders, without: HalfRenders, object_mask: np.ndarray):
     """Both renders with unconverged fireflies taken out of the local scene (the objects' own pixels
     keep everything: a sun glint is real); returns (R1, R0, pixels changed)."""
@@ -243,7 +277,7 @@ def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None
                     albedo_spp: int | None = None, figure: bool = True, seed: int = 0,
                     max_depth: int | None = None, downsample: int = 1, vanishing=None,
                     albedo_seed: int | None = None, max_albedo_violation: float = 0.2,
-                    suppress_fireflies: bool = True) -> CompositeResult:
+                    take_dimmer_half: bool | None = None, denoise: bool = False) -> CompositeResult:
     """Everything from a shoot folder (layouts in ``shared/data/README.md``).
 
     A captured shoot (``shoot.json``) has its probe assembled and its sun recovered; a
@@ -262,13 +296,15 @@ def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None
     cs = downsample_scene(cs, downsample)
     return composite_scene(cs, out_dir, spp=spp, mode=mode, albedo_iterations=albedo_iterations,
                            albedo_spp=albedo_spp, figure=figure, albedo_seed=albedo_seed,
-                           max_albedo_violation=max_albedo_violation, suppress_fireflies=suppress_fireflies)
+                           max_albedo_violation=max_albedo_violation, take_dimmer_half=take_dimmer_half,
+                           denoise=denoise)
 
 
 def composite_scene_file(path, out_dir=None, *, spp: int | None = None, mode: str | None = None,
                          albedo_iterations: int | None = None, points=None, figure: bool = True,
                          downsample: int = 1, vanishing=None, max_albedo_violation: float = 0.2,
-                         suppress_fireflies: bool = True, seed: int | None = None, max_depth: int | None = None,
+                         take_dimmer_half: bool | None = None, denoise: bool = False, seed: int | None = None,
+                         max_depth: int | None = None,
                          albedo_spp: int | None = None) -> CompositeResult:
     """``iblkit composite scene.toml``: a scene file that names the plate, the light and the local scene.
 
@@ -286,4 +322,5 @@ def composite_scene_file(path, out_dir=None, *, spp: int | None = None, mode: st
                            albedo_iterations=int(albedo_iterations if albedo_iterations is not None
                                                  else (o["albedo_iterations"] or 0)),
                            albedo_spp=albedo_spp or o["albedo_spp"], figure=figure,
-                           max_albedo_violation=max_albedo_violation, suppress_fireflies=suppress_fireflies)
+                           max_albedo_violation=max_albedo_violation, take_dimmer_half=take_dimmer_half,
+                           denoise=denoise)

@@ -36,7 +36,7 @@ class RenderSettings:
     seed: int = 0
     max_depth: int = 10
     version: int = 1                  # the scene-file version the objects are written in
-    caustics: str = "path"
+    caustics: str = "auto"
     area_lights: tuple = ()
 
 

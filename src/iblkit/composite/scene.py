@@ -52,7 +52,7 @@ class CompositeScene:
     area_lights: list = field(default_factory=list)
     version: int = 1
     options: dict = field(default_factory=dict)
-    caustics: str = "path"
+    caustics: str = "auto"
 
 
 def scene_from_dict(d: dict, *, base, plate_path=None, lighting: Lighting | None = None, points=None,

@@ -459,16 +459,14 @@ def _integrator(mi, mscene, cfg, flags: dict, has_env: bool, spec: dict):
 
 
 def caustics_mode(spec: dict, lookups: list) -> str:
-    """``render.caustics`` resolved: "auto" is "photon" when a disk light and a specular object exist."""
-    from iblkit.render.caustics import is_specular_material
+    """``render.caustics`` resolved: "auto" and "photon" are "photon" when a disk light and a specular
+    object exist (:func:`iblkit.render.caustics.caustic_pass_applies`), else "path"."""
+    from iblkit.render.caustics import caustic_pass_applies
     mode = spec["render"]["caustics"]
+    if mode not in ("auto", "photon"):
+        return mode
     has_disk = bool(lookups) and isinstance(lookups[0], DiskLights)
-    has_spec = any(is_specular_material(o["material"]) for o in spec["objects"])
-    if mode == "auto":
-        return "photon" if has_disk and has_spec else "path"
-    if mode == "photon" and not (has_disk and has_spec):
-        return "path"          # nothing for the pass to do: plain path tracing is the same estimate
-    return mode
+    return "photon" if caustic_pass_applies(mode, has_disk, [o["material"] for o in spec["objects"]]) else "path"
 
 
 def _caustic_map(mscene, spec, shapes, disks):

@@ -75,14 +75,27 @@ MAX_CHAIN = 12
 SPECULAR_MATERIALS = ("mirror", "glass")
 
 
-def is_specular_material(m: dict) -> bool:
-    """True for the scene materials the caustic pass carries photons through."""
-    t = m["type"]
+def is_specular_material(m) -> bool:
+    """True for the scene materials the caustic pass carries photons through (a material table
+    as the scene schema has it, defaults filled or not, or its type name)."""
+    if isinstance(m, str):
+        m = {"type": m}
+    if not isinstance(m, dict):
+        return False
+    t = m.get("type")
     if t in SPECULAR_MATERIALS:
         return True
     if t in ("conductor", "dielectric"):
-        return m["roughness"] <= NARROW_ALPHA
+        return float(m.get("roughness", 0.0)) <= NARROW_ALPHA
     return False
+
+
+def caustic_pass_applies(mode: str, has_disk_light: bool, materials) -> bool:
+    """Whether ``render.caustics`` = *mode* runs the caustic pass: "photon", or "auto" with a disk
+    light and a specular material among *materials* (the pass needs both to do anything)."""
+    if mode not in ("auto", "photon"):
+        return False
+    return bool(has_disk_light) and any(is_specular_material(m) for m in materials)
 
 
 def is_receiver_material(m: dict) -> bool:
