@@ -38,8 +38,30 @@ def result(shoot, lighting, tmp_path_factory):
     from iblkit.composite.scene import truth_files
     cs = downsampled_scene(shoot, F, lighting)
     cs.truth = truth_files(shoot)
+    # the truth holds the mirror sphere's sun caustic only as sparse fireflies (its README): pixel by
+    # pixel it is the caustic-free image plus a few hot pixels, so the per-pixel bars compare against
+    # plain path tracing, which at this spp finds the caustic as rarely; the caustic pass is checked
+    # in sum below (test_shadow_sum_with_caustic_pass) and against its own reference elsewhere
+    cs.caustics = "path"
     out = tmp_path_factory.mktemp("sun_dev")
     return composite_scene(cs, out, spp=SPP, mode="differential")
+
+
+def test_shadow_sum_with_caustic_pass(shoot, lighting):
+    """With the caustic pass (the default), the light summed over the shadows — truth fireflies
+    included, as they carry the mirror's caustic in expectation — matches the truth."""
+    from iblkit.composite import composite_scene
+    from iblkit.composite.metrics import box_downsample, shadow_region
+    from iblkit.io import read_image
+    cs = downsampled_scene(shoot, F, lighting)
+    res = composite_scene(cs, None, spp=SPP, mode="differential", figure=False)
+    assert res.stats["dimmer_half"] is False and res.stats["dimmer_half_pixels"] == 0
+    T = box_downsample(read_image(shoot / "truth_composite.exr"), F)
+    M = box_downsample(read_image(shoot / "object_mask.exr")[..., :1], F)[..., 0]
+    sh = shadow_region(T, res.plate, M)
+    ratio = res.composite[sh].sum(0) / T[sh].sum(0)
+    print(f"\nsun-dev shadow sum with the caustic pass, ours / truth: {np.round(ratio, 4).tolist()}")
+    np.testing.assert_allclose(ratio, 1.0, atol=0.05)
 
 
 def test_albedo_matches_truth(result, capsys):
