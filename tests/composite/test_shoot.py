@@ -20,7 +20,10 @@ def shoot(shared_data, require_data):
 def test_shoot_end_to_end(shoot, tmp_path, capsys):
     from iblkit.cli import main
     out = tmp_path / "out"
-    rc = main(["composite", "--shoot", str(shoot), "--out", str(out), "--spp", "256", "--downsample", "4", "--json"])
+    # per-pixel bars against a truth whose mirror caustic is sparse fireflies: compare plain path
+    # tracing (test_sun_dev.py checks the caustic pass in the shadows' sum)
+    rc = main(["composite", "--shoot", str(shoot), "--out", str(out), "--spp", "256", "--downsample", "4", "--json",
+               "--caustics", "path"])
     assert rc == 0
     s = json.loads(capsys.readouterr().out)
     t = s["stats"]["truth"]

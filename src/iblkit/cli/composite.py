@@ -48,6 +48,9 @@ def register(subparsers) -> None:
     p.add_argument("--take-dimmer-half", action="store_true",
                    help="where a local-scene pixel's two sample halves differ by > 3×, take the dimmer half "
                         "(biased: removes caustics found by rare paths; default only without the caustic pass)")
+    p.add_argument("--caustics", choices=("auto", "photon", "path", "off"), default=None,
+                   help="sun caustics of the objects: photon = the caustic pass, path = plain path tracing, off = "
+                        "Cycles' caustic filter (default: the scene's render.caustics, auto)")
     p.add_argument("--denoise", action="store_true",
                    help="denoise the objects' effect with Intel Open Image Denoise (pixels the objects do not "
                         "affect keep the plate exactly; off by default; needs pip install pyoidn)")
@@ -121,7 +124,8 @@ def _run(args) -> int:
                                   albedo_spp=args.albedo_spp, seed=args.seed or 0, max_depth=args.max_depth,
                                   downsample=args.downsample, vanishing=args.vanishing,
                                   max_albedo_violation=args.max_albedo_violation,
-                                  take_dimmer_half=_dimmer_half(args), denoise=args.denoise)
+                                  take_dimmer_half=_dimmer_half(args), denoise=args.denoise,
+                                  caustics=args.caustics)
         else:
             overrides = {k: v for k, v in (("seed", args.seed), ("max_depth", args.max_depth),
                                            ("albedo_spp", args.albedo_spp)) if v is not None}
@@ -130,7 +134,7 @@ def _run(args) -> int:
                                        downsample=args.downsample, vanishing=args.vanishing,
                                        max_albedo_violation=args.max_albedo_violation,
                                        take_dimmer_half=_dimmer_half(args), denoise=args.denoise,
-                                       **overrides)
+                                       caustics=args.caustics, **overrides)
     s = res.summary()
     a = res.albedo_range
     line = (f"composite ({res.mode}, {res.spp} spp) → {res.outputs.get('composite')}\n"

@@ -212,6 +212,13 @@ def _coverages(with_: HalfRenders, without: HalfRenders, nloc: int, hw) -> tuple
     return object_mask, local_cov
 
 
+def _caustics_choice(mode: str) -> str:
+    from iblkit.render.schema.keys import CAUSTICS
+    if mode not in CAUSTICS:
+        raise IblkitError(f"unknown caustics mode {mode!r}", hint=f"use one of {', '.join(CAUSTICS)}")
+    return mode
+
+
 def _caustic_pass_on(cs: CompositeScene) -> bool:
     """True when the with-objects render has the caustic pass (render.caustics.caustic_pass_applies)."""
     from iblkit.render.caustics import caustic_pass_applies
@@ -277,7 +284,8 @@ def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None
                     albedo_spp: int | None = None, figure: bool = True, seed: int = 0,
                     max_depth: int | None = None, downsample: int = 1, vanishing=None,
                     albedo_seed: int | None = None, max_albedo_violation: float = 0.2,
-                    take_dimmer_half: bool | None = None, denoise: bool = False) -> CompositeResult:
+                    take_dimmer_half: bool | None = None, denoise: bool = False,
+                    caustics: str | None = None) -> CompositeResult:
     """Everything from a shoot folder (layouts in ``shared/data/README.md``).
 
     A captured shoot (``shoot.json``) has its probe assembled and its sun recovered; a
@@ -294,6 +302,8 @@ def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None
     if max_depth is not None:
         cs.max_depth = int(max_depth)
     cs = downsample_scene(cs, downsample)
+    if caustics is not None:
+        cs.caustics = _caustics_choice(caustics)
     return composite_scene(cs, out_dir, spp=spp, mode=mode, albedo_iterations=albedo_iterations,
                            albedo_spp=albedo_spp, figure=figure, albedo_seed=albedo_seed,
                            max_albedo_violation=max_albedo_violation, take_dimmer_half=take_dimmer_half,
@@ -303,7 +313,8 @@ def composite_shoot(folder: str | os.PathLike, out_dir: str | os.PathLike | None
 def composite_scene_file(path, out_dir=None, *, spp: int | None = None, mode: str | None = None,
                          albedo_iterations: int | None = None, points=None, figure: bool = True,
                          downsample: int = 1, vanishing=None, max_albedo_violation: float = 0.2,
-                         take_dimmer_half: bool | None = None, denoise: bool = False, seed: int | None = None,
+                         take_dimmer_half: bool | None = None, denoise: bool = False,
+                         caustics: str | None = None, seed: int | None = None,
                          max_depth: int | None = None,
                          albedo_spp: int | None = None) -> CompositeResult:
     """``iblkit composite scene.toml``: a scene file that names the plate, the light and the local scene.
@@ -318,6 +329,8 @@ def composite_scene_file(path, out_dir=None, *, spp: int | None = None, mode: st
         cs.max_depth = int(max_depth)
     o = cs.options
     cs = downsample_scene(cs, downsample)
+    if caustics is not None:
+        cs.caustics = _caustics_choice(caustics)
     return composite_scene(cs, out_dir, spp=int(spp or o["spp"] or 256), mode=mode or o["mode"] or "differential",
                            albedo_iterations=int(albedo_iterations if albedo_iterations is not None
                                                  else (o["albedo_iterations"] or 0)),
