@@ -69,6 +69,8 @@ LEVELS = 3
 MIN_PHOTONS = 256
 #: photons traced per Dr.Jit launch
 BATCH = 1 << 20
+#: receivers a map holds (5 bits of the cell key)
+MAX_RECEIVERS = 31
 #: specular vertices a photon may pass before it is dropped
 MAX_CHAIN = 12
 
@@ -274,7 +276,8 @@ def build_caustic_map(scene, lookup, specular: list, receivers: list, n_photons:
     cross = [math.pi * r * r for _, r in spheres]
     total = float(sum(cross))
     h = cell_size(total, n_photons)
-    recs = [r for r in (_receiver(s, h) for s in receivers) if r is not None]
+    # the key has 5 bits for the receiver: beyond 31 receivers the rest stay plain path traced
+    recs = [r for r in (_receiver(s, h) for s in receivers) if r is not None][:MAX_RECEIVERS]
     cmap = CausticMap(keys=mi.UInt64(), values=mi.Color3f(), receivers=recs, specular=list(specular),
                       lookup=lookup, cell_size=h, n_photons=int(n_photons))
     if not recs or not spheres:
