@@ -162,14 +162,18 @@ def denoise_xcheck(spp: int = 64):
     den = denoise_oidn(res.image, res.aovs["albedo"], res.aovs["normal"]).astype(np.float64)
     dt = time.perf_counter() - t
     rows = []
+    yr = luminance(ref)
+    glint = yr > np.quantile(yr, 0.999)          # the sun disk seen in the mirror/glass: a few huge pixels
     for name, img in (("render", res.image.astype(np.float64)), ("render --denoise", den)):
-        d = luminance(img) - luminance(ref)
-        rows.append([name, f"{np.sqrt(np.mean(d[~mask] ** 2)) / luminance(ref)[~mask].mean():.4f}",
-                     f"{np.sqrt(np.mean(d ** 2)) / luminance(ref).mean():.4f}"])
+        d = luminance(img) - yr
+        keep = ~mask & ~glint
+        rows.append([name, f"{np.sqrt(np.mean(d[keep] ** 2)) / yr[keep].mean():.4f}",
+                     f"{np.sqrt(np.mean(d[~glint] ** 2)) / yr[~glint].mean():.4f}"])
     ratio = float(rows[0][1]) / float(rows[1][1])
     rows.append(["ratio (target ≥ 4)", f"{ratio:.2f}", f"{float(rows[0][2]) / float(rows[1][2]):.2f}"])
     print_table(f"OIDN on render-xcheck at {spp} spp vs Cycles 4096 spp (luminance RMSE / mean; denoise {dt:.1f} s)",
                 ["image", "outside caustic mask", "whole frame"], rows)
+    print("(both without the 0.1 % brightest Cycles pixels: the sun disk in the mirror and glass spheres)")
 
 
 def main(argv=None):
