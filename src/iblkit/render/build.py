@@ -245,7 +245,7 @@ def build_mitsuba_scene(scene, aovs=()):
     shapes, flags = shape_entries(mi, scene)
     d.update(shapes)
     mscene = _load_scene(mi, d, scene)
-    return mscene, _integrator(mi, mscene, cfg, flags, has_env=bool(env_entry)), flags["names"]
+    return mscene, _integrator(mi, mscene, cfg, flags, has_env=bool(env_entry), spec=spec), flags["names"]
 
 
 def sensor_dict(mi, cam: dict) -> dict:
@@ -441,7 +441,7 @@ def _load_scene(mi, d: dict, scene):
     return mscene
 
 
-def _integrator(mi, mscene, cfg, flags: dict, has_env: bool):
+def _integrator(mi, mscene, cfg, flags: dict, has_env: bool, spec: dict):
     """The ``iblpath`` integrator for *mscene*, with the shape sets it treats specially."""
     shapes = {s.id(): s for s in mscene.shapes()}
     names = flags["names"]
@@ -451,11 +451,41 @@ def _integrator(mi, mscene, cfg, flags: dict, has_env: bool):
     cfg.absorbing = [(shapes[s], a) for s, a in flags["absorbing"] if s in shapes]
     cfg.see_through = [shapes[s] for s in flags["captured"] if s in shapes]
     cfg.mask_shapes = [(names[i], shapes.get(f"obj{i}")) for i in range(len(names))]
+    cfg.caustics = caustics_mode(spec, cfg.lookups)
+    if cfg.caustics == "photon":
+        cfg.caustic_map = _caustic_map(mscene, spec, shapes, cfg.lookups[0])
     key = _integ.new_config(cfg)
     try:
         return mi.load_dict({"type": _integ.NAME, "config": key})
     finally:
         _integ.drop_config(key)      # the integrator holds it now; don't keep scenes alive
+
+
+def caustics_mode(spec: dict, lookups: list) -> str:
+    """``render.caustics`` resolved: "auto" and "photon" are "photon" when a disk light and a specular
+    object exist (:func:`iblkit.render.caustics.caustic_pass_applies`), else "path"."""
+    from iblkit.render.caustics import caustic_pass_applies
+    mode = spec["render"]["caustics"]
+    if mode not in ("auto", "photon"):
+        return mode
+    has_disk = bool(lookups) and isinstance(lookups[0], DiskLights)
+    return "photon" if caustic_pass_applies(mode, has_disk, [o["material"] for o in spec["objects"]]) else "path"
+
+
+def _caustic_map(mscene, spec, shapes, disks):
+    """The caustic pass (render.caustics) over the scene's specular objects and diffuse receivers."""
+    from iblkit.render.caustics import build_caustic_map, is_receiver_material, is_specular_material
+    spec_shapes, receivers = [], []
+    for i, o in enumerate(spec["objects"]):
+        sh = shapes.get(f"obj{i}")
+        if sh is None:
+            continue
+        if is_specular_material(o["material"]):
+            spec_shapes.append(sh)
+        elif is_receiver_material(o["material"]):
+            receivers.append(sh)
+    r = spec["render"]
+    return build_caustic_map(mscene, disks, spec_shapes, receivers, r["caustic_photons"], seed=r["seed"])
 
 
 def _short(e: Exception) -> str:
