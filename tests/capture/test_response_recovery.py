@@ -182,7 +182,7 @@ def test_cli_help_says_which_response_to_use(capsys):
 
 @pytest.fixture(scope="module")
 def memorial_frames(shared_data):
-    cv2 = pytest.importorskip("cv2")
+    import cv2
     d = shared_data / "real" / "memorial-stack"
     files = sorted(glob.glob(str(d / "memorial*.png")))
     if len(files) != 16 and os.environ.get("CI"):

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-pxr = pytest.importorskip("pxr")
+import pxr  # noqa: E402  (usd-core is a dependency)
 from pxr import Usd, UsdGeom, UsdLux, UsdRender, UsdValidation  # noqa: E402
 
 

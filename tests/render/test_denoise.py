@@ -7,7 +7,7 @@ import pytest
 from iblkit.errors import IblkitError
 from iblkit.render import render
 
-pytest.importorskip("pyoidn")
+import pyoidn  # noqa: E402,F401  (in the test extra)
 
 
 def _scene():
