@@ -1,6 +1,7 @@
 """What a worker runs: one task of a batch. Every output is written atomically (temp + rename)."""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
@@ -22,11 +23,20 @@ def _worker_name() -> str:
         return f"pid {os.getpid()}"
 
 
-def _set_threads(threads: int | None) -> None:
-    if threads:
-        import drjit as dr
-        if dr.thread_count() != threads:
-            dr.set_thread_count(int(threads))
+@contextlib.contextmanager
+def _threads(threads: int | None):
+    """Dr.Jit's thread count for one render, restored afterwards: a process that renders a task
+    in-process (tests, a local run) keeps its own pool (Mitsuba's parallel scene loading
+    deadlocks in a one-thread pool)."""
+    import drjit as dr
+    before = dr.thread_count()
+    if threads and before != threads:
+        dr.set_thread_count(int(threads))
+    try:
+        yield
+    finally:
+        if dr.thread_count() != before:
+            dr.set_thread_count(before)
 
 
 def _scene_for(scene_path: str, camera: dict | None):
@@ -47,10 +57,10 @@ def run_render(args: dict, out: str, threads: int | None = None) -> dict:
     """Render one frame or spp chunk (``args``: scene, camera, spp, seed) to *out* (EXR, radiance only)."""
     from iblkit.render import render
     from iblkit.io import write_image
-    _set_threads(threads)
     t0 = time.perf_counter()
     scene = _scene_for(args["scene"], args.get("camera"))
-    res = render(scene, spp=int(args["spp"]), seed=int(args["seed"]), aovs=())
+    with _threads(threads):
+        res = render(scene, spp=int(args["spp"]), seed=int(args["seed"]), aovs=())
     write_image(out, res.image, metadata={"iblkit:spp": str(res.spp), "iblkit:seed": str(res.seed)})
     return {"worker": _worker_name(), "seconds": time.perf_counter() - t0, "spp": res.spp}
 
