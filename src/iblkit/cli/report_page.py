@@ -1,4 +1,4 @@
-"""``iblkit report DIR``: one self-contained report.html of what the stages wrote into DIR."""
+"""(The module is not named report.py: that would shadow the helper iblkit.cli.report.) ``iblkit report DIR``: one self-contained report.html of what the stages wrote into DIR."""
 from __future__ import annotations
 
 from pathlib import Path
