@@ -17,6 +17,7 @@ import numpy as np
 
 from iblkit.composite.camera import Camera
 from iblkit.errors import IblkitError
+from iblkit.io.mesh import read_obj  # noqa: F401  (re-exported: the one OBJ reader)
 
 
 @dataclass
@@ -31,35 +32,6 @@ class ObjectGeometry:
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return self.vertices.min(0), self.vertices.max(0)
-
-
-def read_obj(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (V, 3) and triangulated faces (F, 3) of a Wavefront OBJ (fan-triangulated polygons)."""
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise IblkitError("mesh file not found", path=path)
-    V, F = [], []
-    with open(path, errors="replace") as fh:
-        for lineno, line in enumerate(fh, 1):
-            if line.startswith("v "):
-                V.append(line.split()[1:4])
-            elif line.startswith("f "):
-                idx = [int(tok.split("/")[0]) for tok in line.split()[1:]]
-                idx = [i - 1 if i > 0 else len(V) + i for i in idx]
-                for k in range(1, len(idx) - 1):
-                    F.append((idx[0], idx[k], idx[k + 1]))
-    try:
-        Va = np.asarray(V, float).reshape(-1, 3)
-    except ValueError:
-        raise IblkitError("malformed vertex line", path=path) from None
-    Fa = np.asarray(F, np.int64).reshape(-1, 3)
-    if len(Fa) == 0:
-        raise IblkitError("the mesh has no faces", path=path)
-    if not np.isfinite(Va).all():
-        raise IblkitError("the mesh has non-finite (NaN/inf) vertices", path=path)
-    if Fa.min() < 0 or Fa.max() >= len(Va):
-        raise IblkitError("a face refers to a vertex that does not exist", path=path)
-    return Va, Fa
 
 
 def _read_mesh_file(path: str) -> tuple[np.ndarray, np.ndarray]:

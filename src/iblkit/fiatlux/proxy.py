@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from iblkit.errors import IblkitError
+from iblkit.io.mesh import read_obj
 
 
 @dataclass
@@ -55,24 +56,7 @@ def read_mesh_triangles(path) -> tuple[np.ndarray, np.ndarray]:
     if not p.is_file():
         raise IblkitError("proxy mesh not found", path=p)
     if p.suffix.lower() == ".obj":
-        V, F = [], []
-        for ln, line in enumerate(p.read_text(errors="replace").splitlines(), 1):
-            parts = line.split()
-            if not parts:
-                continue
-            try:
-                if parts[0] == "v":
-                    V.append([float(x) for x in parts[1:4]])
-                    if len(V[-1]) != 3:
-                        raise ValueError
-                elif parts[0] == "f":
-                    idx = [int(t.split("/")[0]) for t in parts[1:]]
-                    idx = [i - 1 if i > 0 else len(V) + i for i in idx]
-                    F += [[idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1)]
-            except ValueError:
-                raise IblkitError(f"line {ln} is not a valid vertex or face: {line.strip()!r}", path=p,
-                                  hint="re-export the proxy as a triangle mesh") from None
-        V, F = np.asarray(V, np.float64).reshape(-1, 3), np.asarray(F, np.int64).reshape(-1, 3)
+        V, F = read_obj(p, what="proxy", hint="re-export the proxy as a triangle mesh")
     elif p.suffix.lower() == ".ply":
         from iblkit._mitsuba import mitsuba
         mi = mitsuba()
