@@ -193,8 +193,13 @@ def check_suffix(path, allowed, flag: str, what: str = "file") -> None:
         raise IblkitError(f"{flag} must be a {what} ({', '.join(allowed)}), not '{Path(path).suffix}'", path=path)
 
 
-def check_shoot(folder, flag: str = "--shoot") -> dict:
-    """Read and strictly check a shoot folder's shoot.json before any work; returns it."""
+def check_shoot(folder, flag: str = "--shoot", scene_only: bool = False) -> dict:
+    """Read and strictly check a shoot folder's shoot.json before any work; returns it.
+
+    With *scene_only*, a folder with ``scene.json`` and no ``shoot.json`` (a scene-only shoot:
+    the light is given, not recovered) is accepted too, and an empty dict is returned; its
+    scene file is checked by the scene model when it is read.
+    """
     from iblkit.capture.shoot import validate_shoot
     from iblkit.io import read_json
     folder = Path(folder)
@@ -202,5 +207,8 @@ def check_shoot(folder, flag: str = "--shoot") -> dict:
         raise IblkitError("shoot folder not found" if not folder.exists() else "is a file, not a shoot folder",
                           path=folder, hint=f"give {flag} a shoot folder (layout: shared/data/README.md)")
     if not (folder / "shoot.json").is_file():
-        raise IblkitError("not a shoot folder (no shoot.json)", path=folder, hint="layout: shared/data/README.md")
+        if scene_only and (folder / "scene.json").is_file():
+            return {}
+        raise IblkitError("not a shoot folder (no shoot.json" + (" and no scene.json)" if scene_only else ")"),
+                          path=folder, hint="layout: shared/data/README.md")
     return validate_shoot(read_json(folder / "shoot.json", "shoot.json"), folder / "shoot.json")

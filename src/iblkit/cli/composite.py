@@ -109,7 +109,7 @@ def _run(args) -> int:
         raise IblkitError("give either a scene file or --shoot DIR (not both, not neither)",
                           hint="iblkit composite --shoot shoot/ --out out/   or   iblkit composite scene.toml --out out/")
     if args.shoot:
-        _args.check_shoot(args.shoot)
+        _args.check_shoot(args.shoot, scene_only=True)
     inputs = [p for p in (args.scene, args.shoot, args.points, args.vanishing) if p]
     _args.check_outputs(folders={"--out": args.out}, inputs=inputs)
     if args.shoot and Path(args.out).resolve().is_relative_to(Path(args.shoot).resolve()):
