@@ -5,7 +5,9 @@ and sphere lights, ``illum``), ``sources.json`` (the report: per source its
 probes, triangulated point and ray gap, shape, and the power balance per
 probe; per probe its regions; the bake's report: atlas resolution, unseen
 cells, how well overlapping probes agree) and ``proxy_unseen.obj`` (the
-unseen proxy points, a point cloud). Everything is computed before anything is
+unseen proxy points, a point cloud), and with a proxy ``proxy_coverage.exr`` /
+``proxy_radiance.exr`` (which probe each proxy cell came from, seen from the
+mean probe position: :mod:`iblkit.fiatlux.coverage`). Everything is computed before anything is
 written, so bad input leaves no output.
 """
 from __future__ import annotations
@@ -66,9 +68,15 @@ def scene_sources(scene_path, *, regions=None, illum: bool = True, **threshold):
     if proxy is not None:
         from iblkit.fiatlux.bake import bake_probes
         bake = bake_probes(env, proxy, images=images, source=sp)
+    cov = None
+    if bake is not None:
+        from iblkit.fiatlux.coverage import coverage_latlong
+        cov = coverage_latlong(bake, proxy)
     report = {"scene": str(sp.resolve()), "sources": rep,
               "bake": None if bake is None else {k: v for k, v in bake.report.items()},
               "unseen_points": [] if bake is None else bake.atlas.centre[bake.unseen].tolist(),
+              "coverage_maps": None if cov is None else {k: cov.pop(k) for k in ("coverage", "radiance")},
+              "coverage": cov,
               "regions": [{"probe": p["name"], "count": len(r),
                            "pixels": [x.pixels for x in r]} for p, r in zip(probes, per_probe)],
               "max_power_balance_error": max((b["relative_error"] for s in rep for b in s["power_balance"]),
@@ -93,7 +101,17 @@ def write_scene_sources(scene_path, out_dir, **kw) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     unseen = report.pop("unseen_points")
-    files = {"json": str(write_positional_lights_json(out / "lights.json", lights)),
+    maps = report.pop("coverage_maps")
+    files = {}
+    if maps is not None:
+        # which probe each proxy cell came from, as a panorama (iblkit.fiatlux.coverage)
+        from iblkit.io import write_image
+        files["coverage"] = str(write_image(out / "proxy_coverage.exr", maps["coverage"]))
+        files["radiance"] = str(write_image(out / "proxy_radiance.exr", maps["radiance"]))
+        report["coverage"].update(file="proxy_coverage.exr", radiance_file="proxy_radiance.exr",
+                                  mapping="latlong", channels="R: dominant probe index (-1 unseen), "
+                                  "G: its share of the blend weight, B: 1 where no probe saw the cell")
+    files.update({"json": str(write_positional_lights_json(out / "lights.json", lights)),
              "report": str(write_json(out / "sources.json", report, indent=1)),
-             "unseen": str(_write_points(out / "proxy_unseen.obj", unseen))}
+             "unseen": str(_write_points(out / "proxy_unseen.obj", unseen))})
     return {"files": files, "lights": len(lights), **report}
