@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from iblkit.report.encode import esc, file_uri, fit_size, pack_hdr, preview_uri
+from iblkit.report.encode import MAX_SIDE, esc, file_uri, fit_size, pack_hdr, preview_uri
 
 _ids = itertools.count(1)
 
@@ -15,10 +15,18 @@ def _fid(prefix: str) -> str:
     return f"{prefix}-{next(_ids)}"
 
 
+next_id = _fid
+
+
 def hdr_figure(title: str, rgb: np.ndarray, caption: str = "", *, view: str = "tone",
-               ev: float | None = None) -> str:
-    """An HDR image the reader can re-expose (EV slider) or view as false-colour log10 luminance."""
-    attrs = pack_hdr(fit_size(np.asarray(rgb, dtype=np.float32)))
+               ev: float | None = None, overlay_svg: str = "", max_side: int | None = MAX_SIDE,
+               fid: str | None = None, cls: str = "") -> str:
+    """An HDR image the reader can re-expose (EV slider) or view as false-colour log10 luminance.
+
+    overlay_svg : drawn over the picture (see :func:`svg_overlay`); max_side : None keeps every pixel.
+    """
+    a = np.asarray(rgb, dtype=np.float32)
+    attrs = pack_hdr(a if max_side is None else fit_size(a, max_side))
     if ev is not None:
         attrs["ev"] = f"{ev:.3f}"
     e = float(attrs["ev"])
@@ -27,9 +35,9 @@ def hdr_figure(title: str, rgb: np.ndarray, caption: str = "", *, view: str = "t
     ticks = "".join(f"<span>10<sup>{v:.1f}</sup></span>" for v in np.linspace(lmin, lmax, 5))
     sel = lambda v: " selected" if v == view else ""  # noqa: E731
     return (
-        f'<figure class="hdr" id="{_fid("hdr")}" {data} data-view="{esc(view)}">'
-        f'<div class="title">{esc(title)}</div>'
-        f'<canvas class="pic" width="{attrs["width"]}" height="{attrs["height"]}"></canvas>'
+        f'<figure class="hdr {esc(cls)}" id="{fid or _fid("hdr")}" {data} data-view="{esc(view)}">'
+        f'<div class="title">{esc(title)}</div><div class="stack">'
+        f'<canvas class="pic" width="{attrs["width"]}" height="{attrs["height"]}"></canvas>{overlay_svg}</div>'
         f'<div class="controls"><label>exposure <input type="range" class="ev" min="{e - 10:.2f}" '
         f'max="{e + 10:.2f}" step="0.25" value="{e:.2f}"> <output class="evout">{e:+.2f} EV</output></label> '
         f'<select class="view"><option value="tone"{sel("tone")}>tone-mapped (sRGB)</option>'

@@ -10,8 +10,8 @@ from iblkit.report import sections as S
 from iblkit.report.encode import esc, false_colour_lut
 from iblkit.report.figures import flatten, table
 
-#: Stages the report knows but whose outputs no stage writes yet (listed as absent, never faked).
-LATER = ("ilf", "fiat lux")
+#: Every stage the report has a section for, in page order.
+STAGES = ("capture", "sun", "composite", "lights", "ilf", "fiat lux")
 
 
 def _asset(name: str) -> str:
@@ -63,11 +63,18 @@ def build_report(root) -> str:
         body.append(S.composite_section(found))
     for p in found.lights:
         body.append(S.lights_section(p))
+    from iblkit.report import positional as P
+    for p in found.ilf:
+        body.append(P.ilf_section(p, found.root))
+    for p in found.fiatlux:
+        body.append(P.fiatlux_section(p, found.root))
     warns = _warnings(found)
     wtxt = ("".join(f"<li><code>{esc(f)}</code>: {esc(w)}</li>" for f, w in warns)
             if warns else "<li>none</li>")
     stages = ", ".join(found.stages) or "none"
-    nav = "".join(f'<a href="#{s}">{s}</a>' for s in found.stages if s != "lights")
+    import re
+    nav = "".join(f'<a href="#{m.group(1)}">{m.group(1)}</a>'
+                  for m in re.finditer(r'<section id="([^"]+)"><h2>', "".join(body)))
     when = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
     from iblkit import __version__
     return (
@@ -76,8 +83,7 @@ def build_report(root) -> str:
         f'<title>iblkit report: {esc(found.root.name)}</title><style>{_asset("report.css")}</style></head><body>'
         f'<h1>iblkit report: {esc(found.root.name)}</h1>'
         f'<p>{esc(found.root)} · iblkit {esc(__version__)} · {esc(when)}<br>stages found: {esc(stages)}; not '
-        f'in this run: {esc(", ".join(s for s in ("capture", "sun", "composite", "lights") if s not in found.stages) or "—")}'
-        f'; not written by any stage yet: {esc(", ".join(LATER))}.</p><nav>{nav}<a href="#numbers">numbers</a></nav>'
+        f'in this run: {esc(", ".join(s for s in STAGES if s not in found.stages) or "—")}.</p><nav>{nav}<a href="#numbers">numbers</a></nav>'
         f'<section id="warnings"><h2>Warnings</h2><ul class="warnings">{wtxt}</ul></section>'
         + "".join(body) +
         f'<section id="numbers"><h2>Every number the stages measured</h2>{_numbers(found)}</section>'

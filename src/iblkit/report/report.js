@@ -48,6 +48,7 @@
       }
     }
     ctx.putImageData(img, 0, 0);
+    fig.dispatchEvent(new Event("iblkit:drawn"));
   }
 
   function drawBar(fig) {
@@ -79,7 +80,39 @@
     move();
   }
 
+  // ILF probe picker: a select, or a click on the mosaic, shows that probe enlarged with its numbers
+  function initIlfPicker(pick) {
+    const mos = document.getElementById(pick.dataset.mosaic);
+    const probes = JSON.parse(pick.querySelector("script.probes").textContent);
+    const ni = parseInt(pick.dataset.ni, 10), nj = parseInt(pick.dataset.nj, 10);
+    const t = parseInt(pick.dataset.tile, 10);
+    const sel = pick.querySelector("select.probe"), big = pick.querySelector("canvas.probe");
+    const src = mos.querySelector("canvas.pic"), box = mos.querySelector("svg rect.sel");
+    const show = () => {
+      const k = parseInt(sel.value, 10), p = probes[k];
+      const ctx = big.getContext("2d");
+      ctx.imageSmoothingEnabled = false;
+      ctx.drawImage(src, p.i * t, p.j * t, t, t, 0, 0, big.width, big.height);
+      box.setAttribute("x", p.i * t);
+      box.setAttribute("y", p.j * t);
+      pick.querySelectorAll("[data-k]").forEach(td => { td.textContent = p.values[td.dataset.k]; });
+      pick.dataset.shown = String(k);
+    };
+    sel.addEventListener("change", show);
+    src.addEventListener("click", ev => {
+      const r = src.getBoundingClientRect();
+      const i = Math.min(ni - 1, Math.max(0, Math.floor((ev.clientX - r.left) / r.width * ni)));
+      const j = Math.min(nj - 1, Math.max(0, Math.floor((ev.clientY - r.top) / r.height * nj)));
+      sel.value = String(j * ni + i);
+      show();
+    });
+    mos.addEventListener("iblkit:drawn", show);
+    sel.value = pick.dataset.start;
+    show();
+  }
+
   document.querySelectorAll("figure.hdr").forEach(initHdr);
+  document.querySelectorAll("figure.ilf-pick").forEach(initIlfPicker);
   document.querySelectorAll("figure.ba").forEach(initSlider);
   document.body.dataset.ready = "1";
 })();

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from iblkit.report import figures as F
+from iblkit.report.positional import is_fiatlux_report, is_ilf_manifest
 from iblkit.report.encode import as_rgb, esc, fit_size, luminance, overlay_mask, png_bytes, data_uri
 
 _SKIP_DIRS = {".git", "__pycache__", "node_modules"}
@@ -31,12 +32,15 @@ class Found:
     sun: Path | None = None                 # folder of sun.json
     composite: Path | None = None           # folder of composite.json
     lights: list[Path] = field(default_factory=list)   # lights.json files
+    ilf: list[Path] = field(default_factory=list)      # ILF manifests (ilf.json)
+    fiatlux: list[Path] = field(default_factory=list)  # Fiat Lux reports (sources.json)
     json_files: list[Path] = field(default_factory=list)
 
     @property
     def stages(self) -> list[str]:
         s = [("capture", self.probe is not None or self.shoot is not None), ("sun", self.sun is not None),
-             ("composite", self.composite is not None), ("lights", bool(self.lights))]
+             ("composite", self.composite is not None), ("lights", bool(self.lights)), ("ilf", bool(self.ilf)),
+             ("fiat lux", bool(self.fiatlux))]
         return [k for k, v in s if v]
 
 
@@ -72,8 +76,15 @@ def discover(root) -> Found:
                 f.lights.append(p)
             elif isinstance(doc, dict) and doc.get("format") == "iblkit-response":
                 f.responses.append(p)
+            elif is_ilf_manifest(doc):
+                f.ilf.append(p)
+            elif is_fiatlux_report(doc):
+                f.fiatlux.append(p)
     if f.shoot is None:
         f.shoot = _shoot_from_records(f.json_files)
+    m = _scene_ilf(f.shoot)
+    if m is not None and m not in f.ilf:
+        f.ilf.append(m)
     for cand in (root / "probe.exr", root / "capture" / "probe.exr"):
         if cand.is_file():
             f.probe = cand
@@ -81,6 +92,23 @@ def discover(root) -> Found:
             f.never_recorded = nr if nr.is_file() else None
             break
     return f
+
+
+def _scene_ilf(shoot: Path | None) -> Path | None:
+    """The ILF manifest a shoot's scene lights itself with (``"environment": {"ilf": …}``), or None."""
+    if shoot is None:
+        return None
+    try:
+        sj = shoot / "shoot.json"
+        meta = json.loads(sj.read_text(encoding="utf-8")) if sj.is_file() else {}
+        scene = json.loads((shoot / str(meta.get("scene", "scene.json"))).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    env = scene.get("environment") if isinstance(scene, dict) else None
+    m = env.get("ilf") if isinstance(env, dict) else None
+    if isinstance(m, str) and (shoot / m).is_file():
+        return (shoot / m).resolve()
+    return None
 
 
 def _shoot_from_records(files: list[Path]) -> Path | None:
