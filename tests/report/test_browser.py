@@ -119,3 +119,47 @@ def test_screenshot_is_not_blank(page):
     assert len(np.unique(shot.reshape(-1, 3) // 16, axis=0)) > 30
 
 
+
+
+def test_positional_page_and_probe_picker(browser, positional_run):
+    """One load of the ILF + Fiat Lux page: clean console, pictures decode, canvases drawn, and the
+    probe picker (select and click) shows the picked probe's own pixels and numbers."""
+    _load(browser, positional_run / "report.html")
+    assert [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "WARNING")] == []
+    imgs = browser.execute_script(
+        "return Array.from(document.images).map(i => [i.alt, i.complete, i.naturalWidth, i.naturalHeight]);")
+    assert len(imgs) >= 2 and all(i[1] and i[2] > 0 and i[3] > 0 for i in imgs), imgs
+    for fid in browser.execute_script("return Array.from(document.querySelectorAll('figure.hdr')).map(f => f.id);"):
+        assert _canvas(browser, fid)[..., 3].min() == 255, fid
+    mos = browser.execute_script("return document.querySelector('figure.ilf-mosaic').id")
+    pick = browser.find_element("css selector", "figure.ilf-pick")
+    big = lambda: np.asarray(browser.execute_script(  # noqa: E731
+        "const c = document.querySelector('figure.ilf-pick canvas.probe');"
+        "return Array.from(c.getContext('2d').getImageData(0, 0, c.width, c.height).data);"),
+        np.uint8).reshape(256, 256, 4)
+    numbers = lambda: pick.find_element("css selector", "td[data-k='position (m)']").text  # noqa: E731
+    mosaic = _canvas(browser, mos)
+    assert pick.get_attribute("data-shown") == str(1 * 4 + 2)         # the middle probe (2, 1)
+    for k, (i, j) in ((0, (0, 0)), (11, (3, 2))):
+        _set(browser, pick.find_element("css selector", "select.probe"), str(k), "change")
+        assert pick.get_attribute("data-shown") == str(k)
+        shown = big()[..., :3].astype(int)
+        tile = mosaic[j * 16:(j + 1) * 16, i * 16:(i + 1) * 16, :3].astype(int)
+        assert np.abs(shown[::16, ::16] - tile).max() <= 1          # the probe's own pixels, 16× enlarged
+        assert np.allclose([float(v) for v in numbers().strip("()").split(",")],
+                           [0.1 + (i - 1.5) * 0.05, 0.0, -0.2 + (j - 1.0) * 0.04], atol=1e-4)
+    assert browser.execute_script(
+        "return document.querySelector('figure.ilf-mosaic rect.sel').getAttribute('x')") == str(3 * 16)
+    # a click on tile (1, 2) of the mosaic picks that probe
+    canvas = browser.find_element("css selector", f"#{mos} canvas.pic")
+    browser.execute_script("arguments[0].scrollIntoView()", canvas)
+    from selenium.webdriver.common.action_chains import ActionChains
+    w, h = canvas.size["width"], canvas.size["height"]
+    ActionChains(browser).move_to_element_with_offset(canvas, int((1.5 / 4 - 0.5) * w),
+                                                      int((2.5 / 3 - 0.5) * h)).click().perform()
+    assert pick.get_attribute("data-shown") == str(2 * 4 + 1)
+    # re-exposing the mosaic re-draws the picked probe at the new exposure
+    before = big()[..., :3].astype(float).mean()
+    ev = browser.find_element("css selector", f"#{mos} input.ev")
+    _set(browser, ev, float(ev.get_attribute("value")) - 2)
+    assert big()[..., :3].astype(float).mean() < before - 10
