@@ -24,6 +24,7 @@ import numpy as np
 from iblkit.errors import IblkitError
 from iblkit.export import usd_geometry as G
 from iblkit.export import usd_lights as L
+from iblkit.export import usd_positional as P
 
 UNITS_NOTE = ("Light intensities are in the probe's linear units (plate units: camera DN/s after calibration), "
               "not photometric: emitted radiance = inputs:intensity × inputs:color (normalize = false, exposure "
@@ -76,6 +77,25 @@ def _scene(found):
     return load_scene(p).spec
 
 
+def _probes_environment(found, scene):
+    """The ``probes`` environment (Fiat Lux: probes with positions + a proxy) of the run's scene, or None.
+
+    The scene is the shoot's, else the one ``iblkit lights --sources --scene`` names in sources.json.
+    """
+    env = (scene or {}).get("environment")
+    if env is not None and env.get("kind") == "probes" and env.get("proxy"):
+        return env
+    from iblkit.io import read_json
+    from iblkit.render import load_scene
+    for rep in found.fiatlux:
+        p = Path(str(read_json(rep, "Fiat Lux report").get("scene", "")))
+        if p.is_file():
+            env = load_scene(p).spec.get("environment")
+            if env is not None and env.get("kind") == "probes" and env.get("proxy"):
+                return env
+    return None
+
+
 def _composite(found):
     if found.composite is None:
         return None
@@ -107,7 +127,9 @@ def export_usd(run_dir, out, *, rotation=None, lights=None) -> dict:
         raise IblkitError("the USD file must end in .usda, .usdc or .usd", path=out)
     found = discover(run_dir)
     sun, scene, comp = _sun(found), _scene(found), _composite(found)
-    light_files = found.lights if lights is None else [Path(p).resolve() for p in lights]
+    light_files = found.lights + found.positional_lights if lights is None else [Path(p).resolve() for p in lights]
+    probes_env = _probes_environment(found, scene)
+    ilf_path = found.ilf[0] if found.ilf else None
     if rotation is not None and np.isscalar(rotation):
         rotation = (float(rotation), 0.0, 0.0)  # a yaw about +Y
     R = np.asarray(as_rotation(rotation), np.float64)
@@ -115,8 +137,9 @@ def export_usd(run_dir, out, *, rotation=None, lights=None) -> dict:
         R = np.asarray(sun["rotation"], np.float64)
     nosun = found.sun / "probe_nosun.exr" if found.sun is not None else None
     env_src = nosun if (sun is not None and nosun is not None and nosun.is_file()) else found.probe
-    if sun is None and env_src is None and not light_files:
-        raise IblkitError("no light to export (no sun.json with a sun, no probe, no lights.json)", path=run_dir,
+    if sun is None and env_src is None and not light_files and probes_env is None and ilf_path is None:
+        raise IblkitError("no light to export (no sun.json with a sun, no probe, no lights.json, no ILF, "
+                          "no proxy)", path=run_dir,
                           hint="run iblkit demo, iblkit sun or iblkit lights into this folder first")
     out.parent.mkdir(parents=True, exist_ok=True)
     summary: dict = {"usd": str(out), "textures": [], "rigs": {}, "warnings": []}
@@ -128,25 +151,42 @@ def export_usd(run_dir, out, *, rotation=None, lights=None) -> dict:
         summary["textures"].append(str(dst))
         return "./" + dst.name
 
+    def image_texture(tag: str, img: np.ndarray, meta=None) -> str:
+        from iblkit.io import write_image
+        dst = out.with_name(f"{out.stem}_{tag}.exr")
+        write_image(dst, np.asarray(img, np.float32), metadata=meta)
+        summary["textures"].append(str(dst))
+        return "./" + dst.name
+
     rigs = []
     if sun is not None or env_src is not None:
         rigs.append(("sun_and_dome" if sun is not None else "dome", None))
     for p in light_files:
         rigs.append((_prim_name(p.parent.name if p.name == "lights.json" else p.stem), p))
+    if probes_env is not None:
+        rigs.append(("proxy", "proxy"))
+    if ilf_path is not None:
+        rigs.append(("ilf_nearest_probe", "ilf"))
     vset = UsdGeom.Scope.Define(stage, "/World/Lights").GetPrim().GetVariantSets().AddVariantSet("lighting")
     for name, path in rigs:
         vset.AddVariant(name)
         vset.SetVariantSelection(name)
         with vset.GetVariantEditContext():
-            summary["rigs"][name] = (_sun_rig(stage, sun, env_src, R, texture) if path is None
-                                     else _lights_rig(stage, path, R, name, texture))
+            if path is None:
+                summary["rigs"][name] = _sun_rig(stage, sun, env_src, R, texture)
+            elif path == "proxy":
+                summary["rigs"][name] = P.proxy_rig(stage, probes_env, None, name, image_texture, summary)
+            elif path == "ilf":
+                summary["rigs"][name] = P.ilf_rig(stage, ilf_path, scene, image_texture, summary)
+            else:
+                summary["rigs"][name] = _lights_rig(stage, path, R, name, texture, probes_env, image_texture,
+                                                    summary)
     vset.SetVariantSelection(rigs[0][0])
     if scene is not None:
         summary.update(_scene_prims(stage, scene, found, out, summary))
     cam = (comp or {}).get("camera") or (scene or {}).get("camera")
     if cam and cam.get("vfov_deg") is not None:
         summary["camera"] = _camera(stage, cam)
-    summary["not_exported"] = "incident light fields and Fiat Lux proxies: no stage writes them yet"
     with atomic_output(out) as tmp:
         if not stage.GetRootLayer().Export(str(tmp)):
             raise IblkitError("USD could not write the file", path=out)
@@ -196,12 +236,25 @@ def _camera(stage, cam: dict) -> str:
     return "/World/PlateCamera"
 
 
-def _lights_rig(stage, path: Path, R, name: str, texture) -> list[str]:
-    """A lights.json (iblkit-lights/1) as DistantLights (one per cone light) and its residual map as a dome."""
+def _lights_rig(stage, path: Path, R, name: str, texture, probes_env=None, image_texture=None,
+                summary=None) -> list[str]:
+    """A lights.json as DistantLights (one per cone light), its positional lights (version 2) as
+    Rect/Sphere/mesh lights with the proxy baked without them, and its residual map as a dome."""
     from iblkit.lights import read_lights_json
     doc = read_lights_json(path)
     a = doc["arrays"]
+    if doc.get("frame") == "world":
+        R = np.eye(3)
     prims = []
+    area = doc.get("area_lights") or []
+    for i, spec in enumerate(area):
+        info = P.positional_light(stage, f"/World/Lights/{_prim_name(spec.get('name') or f'area_{i}')}", spec)
+        prims.append(info["prim"])
+        if summary is not None:
+            summary.setdefault("positional_lights", []).append(info)
+    if area and probes_env is not None:
+        # the rest of the room's light: the proxy baked with these lights' pixels left out (as the renderer does)
+        prims += P.proxy_rig(stage, probes_env, area, name, image_texture, summary)
     for i in range(len(a["solid_angles"])):
         if not np.any(np.asarray(a["radiance"][i]) > 0):
             continue

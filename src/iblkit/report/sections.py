@@ -32,6 +32,7 @@ class Found:
     sun: Path | None = None                 # folder of sun.json
     composite: Path | None = None           # folder of composite.json
     lights: list[Path] = field(default_factory=list)   # lights.json files
+    positional_lights: list[Path] = field(default_factory=list)  # lights.json version 2 (Fiat Lux)
     ilf: list[Path] = field(default_factory=list)      # ILF manifests (ilf.json)
     fiatlux: list[Path] = field(default_factory=list)  # Fiat Lux reports (sources.json)
     json_files: list[Path] = field(default_factory=list)
@@ -74,6 +75,8 @@ def discover(root) -> Found:
                 continue
             if isinstance(doc, dict) and doc.get("format") == "iblkit-lights/1":
                 f.lights.append(p)
+            elif isinstance(doc, dict) and doc.get("format") == "iblkit-lights/2":
+                f.positional_lights.append(p)
             elif isinstance(doc, dict) and doc.get("format") == "iblkit-response":
                 f.responses.append(p)
             elif is_ilf_manifest(doc):
