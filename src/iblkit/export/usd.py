@@ -26,12 +26,19 @@ from iblkit.export import usd_geometry as G
 from iblkit.export import usd_lights as L
 from iblkit.export import usd_positional as P
 
+POSITIONAL_NOTE = ("Fiat Lux lights (lights.json version 2) are RectLights (rectangles), meshes with "
+                   "MeshLightAPI (other polygons, emitting on the side their winding is counter-clockwise "
+                   "from) and SphereLights. A proxy ('probes') environment has no UsdLux equivalent: it is "
+                   "its baked proxy, an emissive mesh (UsdPreviewSurface emissiveColor = the baked radiance, "
+                   "a texture per atlas cell; black diffuse). An incident light field has none either: it is "
+                   "the DomeLight of its probe nearest the local scene (the field's change across its plane "
+                   "is lost: a warning).")
 UNITS_NOTE = ("Light intensities are in the probe's linear units (plate units: camera DN/s after calibration), "
               "not photometric: emitted radiance = inputs:intensity × inputs:color (normalize = false, exposure "
               "= 0). A DistantLight's irradiance normal to it is intensity × color × Ω, Ω = 2π(1 − cos(angle/2)) "
               "(as in sun.json: irradiance = radiance × the disk's solid angle); an area light's power is "
               "π × intensity × color × area. Frame: right-handed, +Y up, metres. DomeLight textures are lat-long "
-              "in OpenEXR's ImfEnvmap convention (UsdLux DomeLight's).")
+              "in OpenEXR's ImfEnvmap convention (UsdLux DomeLight's). " + "Positional lighting: " + POSITIONAL_NOTE)
 
 
 def _prim_name(text: str) -> str:
@@ -205,6 +212,7 @@ def _new_stage(out: Path, found, R: np.ndarray):
     layer.customLayerData = {"iblkit": {"units": "probe linear units (no photometric conversion)",
                                         "metersPerUnit": 1.0, "upAxis": "Y", "frame": "right-handed, +Y up",
                                         "dome_convention": "OpenEXR ImfEnvmap lat-long", "source": str(found.root),
+                                        "positional": POSITIONAL_NOTE,
                                         "probe_to_world": Gf.Matrix3d(R.T.tolist())}}
     return stage
 
