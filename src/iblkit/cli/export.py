@@ -11,7 +11,9 @@ def register(sub) -> None:
                        description="Read what the stages wrote into DIR and write one USD stage: the sun as a "
                                    "DistantLight (intensity = radiance, so irradiance = intensity × the disk's "
                                    "solid angle), the environment without the sun as a DomeLight (lat-long, "
-                                   "OpenEXR convention), extracted lights, the scene's area lights, the local "
+                                   "OpenEXR convention), extracted lights, the scene's area lights, Fiat Lux "
+                                   "lights (Rect/Sphere/mesh lights), a Fiat Lux proxy as an emissive textured mesh, "
+                                   "an ILF as its nearest probe's dome (with a warning), the local "
                                    "scene and objects as meshes, the plate camera. Intensities stay in the "
                                    "probe's linear units; metres, +Y up.",
                        epilog="example: iblkit export iblkit-demo --usd iblkit-demo/light.usda")

@@ -11,7 +11,8 @@ def register(sub) -> None:
                        description="Read what the stages wrote into DIR (their JSON and images) and write one "
                                    "HTML page with every picture embedded (no server, no network): HDR images "
                                    "with an exposure control and a false-colour view, the composite with a "
-                                   "before/after slider, every measured number with its warnings.",
+                                   "before/after slider, an ILF's mosaic with a probe picker, a Fiat Lux proxy's coverage by probe, "
+                                   "every measured number with its warnings.",
                        epilog="example: iblkit report iblkit-demo  (then open iblkit-demo/report.html)")
     p.add_argument("dir", type=Path, help="the output folder of a run (e.g. what iblkit demo wrote)")
     p.add_argument("--out", type=Path, default=None, help="the HTML file to write (default DIR/report.html)")
@@ -26,7 +27,8 @@ def run(args) -> int:
         raise IblkitError("the report must be an .html file", path=args.out)
     found = discover(args.dir)
     if not found.stages:
-        raise IblkitError("no stage outputs found (probe.exr, shoot.json, sun.json, composite.json, lights.json)",
+        raise IblkitError("no stage outputs found (probe.exr, shoot.json, sun.json, composite.json, lights.json, "
+                          "ilf.json, sources.json)",
                           path=args.dir, hint="run iblkit demo, or point at the folder a stage wrote")
     path = write_report(args.dir, args.out)
     report(args, {"report": str(path), "stages": found.stages, "bytes": path.stat().st_size},

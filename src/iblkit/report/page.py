@@ -68,6 +68,11 @@ def build_report(root) -> str:
         body.append(P.ilf_section(p, found.root))
     for p in found.fiatlux:
         body.append(P.fiatlux_section(p, found.root))
+    done = {p.parent for p in found.fiatlux}
+    for p in found.positional_lights:
+        if p.parent not in done:     # a lights.json version 2 without the Fiat Lux report beside it
+            body.append(P.section(f"lights-{esc(p.parent.name)}", f"Positional lights ({esc(p.parent.name)}/"
+                                   f"{esc(p.name)})", [], [P.positional_lights_table(p)]))
     warns = _warnings(found)
     wtxt = ("".join(f"<li><code>{esc(f)}</code>: {esc(w)}</li>" for f, w in warns)
             if warns else "<li>none</li>")

@@ -119,7 +119,7 @@ def ilf_section(manifest: Path, root: Path) -> str:
         ["… max", float(E.max())], ["… max / min", float(E.max() / E.min()) if E.min() > 0 else math.inf],
         ["pixels with no data (mask)", int((~field.mask).sum()) if field.mask is not None else 0]])]
     sid = "ilf" if manifest.parent == root else f"ilf-{manifest.parent.name}"
-    return _section(sid, f"ILF: incident light field ({esc(manifest.name)})", parts, tables)
+    return section(sid, f"ILF: incident light field ({esc(manifest.name)})", parts, tables)
 
 
 # ---------------------------------------------------------------------------
@@ -191,7 +191,7 @@ def fiatlux_section(report_path: Path, root: Path) -> str:
                             max((b["relative_error"] for b in s.get("power_balance", [])), default=None)]
                            for s in doc.get("sources", [])]))
     sid = "fiatlux" if folder == root else f"fiatlux-{folder.name}"
-    return _section(sid, f"Fiat Lux: the proxy and its positional lights ({esc(folder.name)})", parts, tables)
+    return section(sid, f"Fiat Lux: the proxy and its positional lights ({esc(folder.name)})", parts, tables)
 
 
 def polygon_area(P: np.ndarray) -> float:
@@ -222,6 +222,6 @@ def positional_lights_table(path: Path) -> str:
                     "illum"], rows)
 
 
-def _section(sid, title, parts, tables) -> str:
+def section(sid, title, parts, tables) -> str:
     return (f'<section id="{esc(sid)}"><h2>{title}</h2><div class="figs">{"".join(parts)}</div>'
             f'{"".join(tables)}</section>')

@@ -40,7 +40,8 @@ class Found:
     @property
     def stages(self) -> list[str]:
         s = [("capture", self.probe is not None or self.shoot is not None), ("sun", self.sun is not None),
-             ("composite", self.composite is not None), ("lights", bool(self.lights)), ("ilf", bool(self.ilf)),
+             ("composite", self.composite is not None), ("lights", bool(self.lights or self.positional_lights)),
+             ("ilf", bool(self.ilf)),
              ("fiat lux", bool(self.fiatlux))]
         return [k for k, v in s if v]
 
