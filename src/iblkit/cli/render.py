@@ -41,6 +41,8 @@ def register(subparsers) -> None:
     p.add_argument("--denoise", action="store_true",
                    help="denoise the final image with Intel Open Image Denoise (albedo and normal AOVs as guides; "
                         "biased, off by default; needs pip install pyoidn)")
+    p.add_argument("--tev", nargs="?", const="127.0.0.1:14158", default=None, metavar="HOST:PORT",
+                   help="stream each progressive pass to the tev viewer (default 127.0.0.1:14158)")
     add_force_flag(p)
     add_output_flags(p)
     p.set_defaults(func=run)
@@ -81,8 +83,17 @@ def run(args) -> int:
     if getattr(args, "caustics", None):
         scene.spec["render"]["caustics"] = args.caustics
     denoise = getattr(args, "denoise", False)
-    res = render(scene, spp=args.spp, seed=args.seed, time_budget=args.time, max_depth=args.max_depth,
-                 aovs=tuple(dict.fromkeys(aovs + (("albedo", "normal") if denoise else ()))))
+    tev = None
+    if getattr(args, "tev", None):
+        from iblkit.report.tev import TevClient
+        tev = TevClient(args.tev)
+    try:
+        res = render(scene, spp=args.spp, seed=args.seed, time_budget=args.time, max_depth=args.max_depth,
+                     aovs=tuple(dict.fromkeys(aovs + (("albedo", "normal") if denoise else ()))),
+                     on_pass=None if tev is None else (lambda rgb, n, k: tev.show(out.name, rgb)))
+    finally:
+        if tev is not None:
+            tev.close()
     if denoise:
         from iblkit.render.denoise import denoise_oidn
         res.image = denoise_oidn(res.image, res.aovs["albedo"], res.aovs["normal"])

@@ -182,7 +182,7 @@ def _with_overrides(scene: Scene, spp, seed, time_budget, max_depth, crop=None) 
 
 def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_AOVS,
            time_budget: float | None = None, max_depth: int | None = None,
-           crop=None) -> RenderResult:
+           crop=None, on_pass=None) -> RenderResult:
     """Render *scene* (a :class:`Scene`, path or dict) with the ``iblpath`` integrator.
 
     spp : samples per pixel (default: the scene's ``render.spp``). With a time budget it is
@@ -196,6 +196,8 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     max_depth : overrides ``render.max_depth`` (Mitsuba convention, 2 = direct only).
     crop : (row0, col0, height, width): render only this window of the frame (the pixels the
         full frame has there, up to noise: the random numbers differ).
+    on_pass : called after each pass as on_pass(rgb (H, W, 3) float32, spp so far, passes so far)
+        with the mean so far (a progressive preview, e.g. :class:`iblkit.report.tev.TevClient`).
     """
     from iblkit._mitsuba import mitsuba
     from iblkit.render.build import build_mitsuba_scene
@@ -223,14 +225,14 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     npix = cam["crop"][2] * cam["crop"][3] if cam.get("crop") else cam["width"] * cam["height"]
     schedule = pass_schedule(total, npix, r["pass_spp"])
     acc, taken, k, seconds = _render_passes(mi, mscene, integ, schedule, r["seed"], budget, bar_total=(
-        None if (budget is not None and r["spp"] is None) else total))
+        None if (budget is not None and r["spp"] is None) else total), on_pass=on_pass)
     image, res_aovs = _split_aovs((acc / taken).astype(np.float32), aovs, names)
     return RenderResult(image=image, aovs=res_aovs, object_names=list(names), spp=taken,
                         seed=r["seed"], passes=k, seconds=seconds, variant=mi.variant(),
                         inputs=sc.input_files())
 
 
-def _render_passes(mi, mscene, integ, schedule, seed, budget, bar_total):
+def _render_passes(mi, mscene, integ, schedule, seed, budget, bar_total, on_pass=None):
     """Render the passes of *schedule* (each with its own seed) and sum them; with a time budget,
     stop when the next pass would not fit (a last, smaller power-of-four pass uses what is left, so
     a budget run that took N samples is the fixed run of N samples). Returns (Σ n·image, N, passes, s)."""
@@ -257,6 +259,8 @@ def _render_passes(mi, mscene, integ, schedule, seed, budget, bar_total):
             k += 1
             bar.update(n)
             rate = n / max(time.perf_counter() - tp, 1e-9)
+            if on_pass is not None:
+                on_pass((acc[..., :3] / taken).astype(np.float32), taken, k)
             if last:
                 break
     return acc, taken, k, time.perf_counter() - t0
