@@ -121,4 +121,8 @@ def positional_usd(positional_dirs, tmp_path_factory):
     """Both folders exported: {"A": (path, summary), "B": (path, summary)}."""
     from iblkit.export import export_usd
     out = tmp_path_factory.mktemp("positional_usd")
-    return {k: (out / f"{k}.usda", export_usd(d, out / f"{k}.usda")) for k, d in zip("AB", positional_dirs)}
+    a, b = positional_dirs
+    res = {"A": (out / "A.usda", export_usd(a, out / "A.usda"))}
+    with pytest.warns(UserWarning, match="no UsdLux equivalent"):     # the ILF exported as one probe
+        res["B"] = (out / "B.usda", export_usd(b, out / "B.usda"))
+    return res

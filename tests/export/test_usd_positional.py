@@ -193,7 +193,7 @@ def test_proxy_is_an_emissive_textured_mesh_of_the_bake(positional_usd, position
     # the full bake holds the sources too: more power than the one beside the positional lights
     pw = positional_usd["A"][1]["proxy"]
     assert np.all(np.asarray(pw["proxy"]["power"]) > np.asarray(pw["fiatlux"]["power"]))
-    assert any("emissive textured mesh" in w for w in positional_usd["A"][1]["warnings"])
+    assert any("emissive textured mesh" in w for w in positional_usd["A"][1]["notes"])
 
 
 def test_ilf_is_its_nearest_probe_as_a_dome_with_a_warning(positional_usd, positional_inputs):
@@ -214,3 +214,15 @@ def test_ilf_is_its_nearest_probe_as_a_dome_with_a_warning(positional_usd, posit
     rel = np.abs(tex[up] - want) / want
     assert np.median(rel) < 0.01 and np.percentile(rel, 95) < 0.05
     assert tex[d[..., 1] < -0.15].max() == 0           # below the plane: no data, black
+
+
+def test_export_cli_warns_about_the_ilf(positional_dirs, tmp_path, capsys):
+    from iblkit.cli import main
+    out = tmp_path / "b.usda"
+    assert main(["export", str(positional_dirs[1]), "--usd", str(out)]) == 0
+    io = capsys.readouterr()
+    assert "ilf_nearest_probe" in io.out and "no UsdLux equivalent" in io.err
+    assert main(["export", str(positional_dirs[1]), "--usd", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc["rigs"]) == {"rig", "ilf_nearest_probe"}
+    assert sum("no UsdLux equivalent" in w for w in doc["warnings"]) == 1

@@ -30,7 +30,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from iblkit.export import export_usd
     s = export_usd(args.dir, args.usd, rotation=args.rotation, lights=args.lights)
-    rigs = "; ".join(f"{k}: {len(v)} lights" for k, v in s["rigs"].items())
+    rigs = "; ".join(f"{k}: {len(v)} prims" for k, v in s["rigs"].items())
     report(args, s, f"USD → {s['usd']} ({rigs}; {len(s.get('objects', []))} objects, "
                     f"{len(s.get('area_lights', []))} area lights{', plate camera' if s.get('camera') else ''})")
     return 0

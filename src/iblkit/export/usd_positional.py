@@ -235,9 +235,10 @@ def proxy_rig(stage, env: dict, exclude, name: str, image_texture, summary) -> l
     summary.setdefault("proxy", {})[name] = {"texture": tex, "cells": int(bake.atlas.valid.sum()),
                                             "unseen_cells": int(bake.unseen.sum()), "power": power.tolist(),
                                             "radiance": "lighting" if exclude else "radiance"}
-    summary["warnings"].append(f"rig {name}: the proxy environment has no UsdLux equivalent; exported as "
-                               "its baked proxy, an emissive textured mesh (/World/Lights/Proxy)")
-    return ["/World/Lights/Proxy", "/World/Lights/ProxyLook"]
+    summary.setdefault("notes", []).append(f"rig {name}: the proxy environment has no UsdLux equivalent; "
+                                           "exported as its baked proxy, an emissive textured mesh "
+                                           "(/World/Lights/Proxy)")
+    return ["/World/Lights/Proxy"]
 
 
 def _scene_centre(scene, default) -> np.ndarray:
@@ -277,6 +278,8 @@ def ilf_rig(stage, manifest, scene, image_texture, summary) -> list[str]:
             "field's change across the plane is lost and directions outside the probe's field are black")
     dome_light(stage, "/World/Lights/Environment", tex, None, "WARNING: " + warn)
     summary["warnings"].append(warn)
+    import warnings
+    warnings.warn(warn, stacklevel=2)
     summary["ilf"] = {"manifest": str(manifest), "probe": [i, j], "position": pos.tolist(),
                       "nearest_to": point.tolist(), "texture": tex}
     return ["/World/Lights/Environment"]
