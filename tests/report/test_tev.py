@@ -144,3 +144,16 @@ def test_no_tev_running_is_a_clear_error(capsys):
     assert "could not connect to tev" in str(e.value) and "start tev" in (e.value.hint or "")
     with pytest.raises(IblkitError):
         TevClient("127.0.0.1:notaport")
+
+
+def test_render_with_no_tev_fails_before_rendering(tmp_path, capsys):
+    scene = {"camera": {"position": [0, 0, 10], "look_at": [0, 0, 0], "width": 4, "height": 4},
+             "environment": {"constant": 1.0}, "render": {"spp": 4}}
+    (tmp_path / "scene.json").write_text(json.dumps(scene))
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    out = tmp_path / "r.exr"
+    assert main(["render", str(tmp_path / "scene.json"), "--out", str(out), "--tev", f"127.0.0.1:{port}"]) == 2
+    assert "could not connect to tev" in capsys.readouterr().err and not out.exists()
