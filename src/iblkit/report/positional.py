@@ -140,7 +140,7 @@ def coverage_picture(cov: np.ndarray, names: list[str]) -> tuple[np.ndarray, str
     disp[(idx < 0) | (cov[..., 2] > 0.5)] = UNSEEN_COLOUR
     legend = " ".join(f'<span class="swatch" style="background: rgb({",".join(str(int(255 * c)) for c in pal[i])})">'
                       f'</span>{esc(n)}' for i, n in enumerate(names))
-    legend += f' <span class="swatch" style="background: rgb(255,0,255)"></span>unseen'
+    legend += ' <span class="swatch" style="background: rgb(255,0,255)"></span>unseen'
     return disp, legend
 
 
@@ -168,7 +168,7 @@ def fiatlux_section(report_path: Path, root: Path) -> str:
         parts.append(F.hdr_figure("the baked proxy", rad, f"its radiance, same view ({esc(rpath.name)})"))
         if cpath.is_file():
             unseen = read_image(cpath)[..., 2] > 0.5
-            parts.append(F.picture(f"unseen cells (magenta) over the baked proxy", data_uri(png_bytes(
+            parts.append(F.picture("unseen cells (magenta) over the baked proxy", data_uri(png_bytes(
                 overlay_mask(tonemap_srgb(as_rgb(rad)), unseen))), f"{bake.get('unseen_cells', '?')} of "
                 f"{bake.get('cells', '?')} cells ({F.fmt(bake.get('unseen_area_m2'))} of {F.fmt(bake.get('area_m2'))} "
                 f"m²) no probe saw; they took the nearest seen cell's value. {int(unseen.sum())} pixels of this "
