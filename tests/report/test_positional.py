@@ -21,7 +21,9 @@ def _nums(text: str) -> np.ndarray:
 
 def test_discover_finds_ilf_and_fiat_lux(positional_run):
     f = discover(positional_run)
-    assert f.stages == ["ilf", "fiat lux"]
+    # the lights.json version 2 the Fiat Lux run wrote counts as the lights stage (iblkit lights wrote it)
+    assert f.stages == ["lights", "ilf", "fiat lux"] and f.lights == []
+    assert f.positional_lights == [positional_run.resolve() / "fiatlux" / "lights.json"]
     assert f.ilf == [positional_run.resolve() / "ilf" / "ilf.json"]
     assert f.fiatlux == [positional_run.resolve() / "fiatlux" / "sources.json"]
 
@@ -136,3 +138,12 @@ def test_report_without_coverage_files_still_shows_the_bake(positional_run, tmp_
     shutil.copy(positional_run / "fiatlux" / "sources.json", tmp_path / "sources.json")
     html = build_report(tmp_path)
     assert "median |log ratio|" in html and "coverage by probe" not in html
+
+
+def test_positional_lights_alone_get_their_table(positional_run, tmp_path):
+    import shutil
+    from iblkit.report import build_report
+    shutil.copy(positional_run / "fiatlux" / "lights.json", tmp_path / "lights.json")
+    html = build_report(tmp_path)
+    assert "Positional lights (" in html and "power Φ = π L A" in html
+    assert html.count("<td>sphere</td>") == 1 and html.count("<td>area</td>") == 2
