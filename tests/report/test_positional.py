@@ -146,4 +146,5 @@ def test_positional_lights_alone_get_their_table(positional_run, tmp_path):
     shutil.copy(positional_run / "fiatlux" / "lights.json", tmp_path / "lights.json")
     html = build_report(tmp_path)
     assert "Positional lights (" in html and "power Φ = π L A" in html
-    assert html.count("<td>sphere</td>") == 1 and html.count("<td>area</td>") == 2
+    sec = html[html.index("Positional lights ("):html.index('id="numbers"')]
+    assert sec.count("<td>sphere</td>") == 1 and sec.count("<td>area</td>") == 2
