@@ -204,7 +204,12 @@ def test_ply_mesh_file_renders_like_the_same_arrays(tmp_path):
 
 # ------------------------------------------------------------------------------ area lights
 
-@pytest.mark.parametrize("shape", ["disk", "sphere", "rectangle"])
+#: an L-shaped (non-convex) outline, x–z in metres, listed from a corner that cannot see every
+#: other corner: a fan from point 0 would fold back over the notch and count part of it twice
+L_OUTLINE = [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]]
+
+
+@pytest.mark.parametrize("shape", ["disk", "sphere", "rectangle", "polygon"])
 def test_area_lights_give_the_analytic_irradiance_and_illum_hides_them(shape):
     # a white Lambertian plane under a light of radiance L, point below its centre:
     # disk (radius R at height h, facing down) E = πL R²/(h² + R²); sphere (radius R, centre at
@@ -218,9 +223,15 @@ def test_area_lights_give_the_analytic_irradiance_and_illum_hides_them(shape):
     elif shape == "sphere":
         light.update(center=[0, h, 0], radius=R)
         E = math.pi * L * R * R / (h * h)
-    else:
+    elif shape == "rectangle":
         light.update(center=[0, h, 0], normal=[0, -1, 0], size=[2 * R, 2 * R])
         E = _square_irradiance(L, R, h)
+    else:
+        P = np.array([[x * R + 0.1, h, z * R - 0.05] for x, z in L_OUTLINE])
+        if np.cross(P, np.roll(P, -1, axis=0)).sum(axis=0)[1] > 0:
+            P = P[::-1].copy()                      # wound to face down (−Y), towards the plane
+        light.update(vertices=P.tolist())
+        E = _polygon_irradiance(L, P)
     sc = {"camera": {"position": [0, 3, 0], "look_at": [0, 0, 0], "up": [0, 0, -1], "projection": "orthographic",
                      "ortho_height": 0.02, "width": 2, "height": 2},
           "area_lights": [light],
@@ -229,6 +240,17 @@ def test_area_lights_give_the_analytic_irradiance_and_illum_hides_them(shape):
           "render": {"max_depth": 2}}
     img = render(sc, spp=2048, aovs=()).image.mean()
     assert abs(img / (E / math.pi) - 1) < 0.02, (shape, img, E / math.pi)
+
+
+def _polygon_irradiance(L, P):
+    """Irradiance at the origin of a plane facing +Y from a planar polygon (K, 3) of radiance L above
+    it, any outline: Lambert's boundary integral E = L/2 |Σ_edges γ_i (ŷ · (r_i × r_{i+1})/|…|)|."""
+    E = 0.0
+    for i in range(len(P)):
+        p, q = P[i] / np.linalg.norm(P[i]), P[(i + 1) % len(P)] / np.linalg.norm(P[(i + 1) % len(P)])
+        c = np.cross(p, q)
+        E += math.acos(np.clip(p @ q, -1, 1)) * c[1] / np.linalg.norm(c)
+    return 0.5 * L * abs(E)
 
 
 def _square_irradiance(L, a, h):

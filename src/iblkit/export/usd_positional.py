@@ -25,13 +25,8 @@ import math
 
 import numpy as np
 
-from iblkit.export.usd_lights import _bool, _emission, frame_to, gf_matrix
-
-
-def newell_normal(P: np.ndarray) -> np.ndarray:
-    """Σ p_k × p_{k+1} of a polygon (K, 3): twice its vector area (length 2A, along the CCW side's normal)."""
-    P = np.asarray(P, np.float64)
-    return np.cross(P, np.roll(P, -1, axis=0)).sum(axis=0)
+from iblkit.io.mesh import polygon_vector_area, triangulate_polygon
+from iblkit.export.usd_lights import _bool, _emission, gf_matrix
 
 
 def rectangle_of(P: np.ndarray, tol: float = 1e-6):
@@ -47,46 +42,6 @@ def rectangle_of(P: np.ndarray, tol: float = 1e-6):
         return None
     w, h = float(np.linalg.norm(e[0])), float(np.linalg.norm(e[1]))
     return P.mean(axis=0), e[0] / w, w, h
-
-
-def ear_clip(P: np.ndarray) -> np.ndarray:
-    """Triangles (K − 2, 3) of a simple planar polygon (K, 3), wound like it (ear clipping, O(K²)).
-
-    Falls back to the fan from vertex 0 for a polygon that is not simple (no ear found).
-    """
-    P = np.asarray(P, np.float64)
-    n = newell_normal(P)
-    F = frame_to(n)
-    xy = (P - P.mean(axis=0)) @ F[:, :2]        # counter-clockwise in (x, y): z = the normal
-    idx = list(range(len(P)))
-    tris = []
-
-    def cross(a, b, c):
-        return (xy[b, 0] - xy[a, 0]) * (xy[c, 1] - xy[a, 1]) - (xy[b, 1] - xy[a, 1]) * (xy[c, 0] - xy[a, 0])
-
-    guard = 0
-    while len(idx) > 3 and guard < 4 * len(P) ** 2:
-        guard += 1
-        for k in range(len(idx)):
-            a, b, c = idx[k - 1], idx[k], idx[(k + 1) % len(idx)]
-            if cross(a, b, c) <= 0:
-                continue                        # reflex (or degenerate) corner: not an ear
-            others = [q for q in idx if q not in (a, b, c)]
-            if others:
-                q = np.asarray(others)
-                d1 = (xy[b, 0] - xy[a, 0]) * (xy[q, 1] - xy[a, 1]) - (xy[b, 1] - xy[a, 1]) * (xy[q, 0] - xy[a, 0])
-                d2 = (xy[c, 0] - xy[b, 0]) * (xy[q, 1] - xy[b, 1]) - (xy[c, 1] - xy[b, 1]) * (xy[q, 0] - xy[b, 0])
-                d3 = (xy[a, 0] - xy[c, 0]) * (xy[q, 1] - xy[c, 1]) - (xy[a, 1] - xy[c, 1]) * (xy[q, 0] - xy[c, 0])
-                if np.any((d1 >= 0) & (d2 >= 0) & (d3 >= 0)):
-                    continue                    # another vertex inside: not an ear
-            tris.append([a, b, c])
-            idx.pop(k)
-            break
-        else:
-            return np.array([[0, i, i + 1] for i in range(1, len(P) - 1)], np.int64)
-    if len(idx) == 3:
-        tris.append(idx)
-    return np.asarray(tris, np.int64)
 
 
 def positional_light(stage, path: str, spec: dict) -> dict:
@@ -105,8 +60,8 @@ def positional_light(stage, path: str, spec: dict) -> dict:
         kind, area = "SphereLight", 4 * math.pi * r * r
     else:
         P = np.asarray(spec["polygon"], np.float64)
-        n = newell_normal(P)
-        area = 0.5 * float(np.linalg.norm(n))
+        n = polygon_vector_area(P)
+        area = float(np.linalg.norm(n))
         rect = rectangle_of(P)
         if rect is not None:
             c, x, w, h = rect
@@ -119,7 +74,7 @@ def positional_light(stage, path: str, spec: dict) -> dict:
             kind, area = "RectLight", w * h
         else:
             from iblkit.export.usd_geometry import define_mesh
-            mesh = define_mesh(stage, path, P, ear_clip(P))
+            mesh = define_mesh(stage, path, P, triangulate_polygon(P))
             mesh.CreateDoubleSidedAttr(False)
             light = UsdLux.MeshLightAPI.Apply(mesh.GetPrim())
             kind = "MeshLight"

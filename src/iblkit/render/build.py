@@ -12,6 +12,7 @@ import numpy as np
 
 from iblkit._mitsuba import mitsuba
 from iblkit.errors import IblkitError
+from iblkit.io.mesh import polygon_vector_area, triangulate_polygon
 from iblkit.render import envmap as _env
 from iblkit.render import integrator as _integ
 from iblkit.probe.rotation import as_rotation
@@ -217,11 +218,16 @@ def _shape_dict(mi, o: dict, key: str, scene_src=None) -> dict | object:
         P = np.asarray(o["polygon"], np.float64)
         if M is not None:
             P = (np.c_[P, np.ones(len(P))] @ M.T)[:, :3]
-        F = np.array([[0, i, i + 1] for i in range(1, len(P) - 1)], np.uint32)
-        n = np.cross(P[1] - P[0], P[2] - P[0])
-        if np.linalg.norm(n) < 1e-12:
-            raise IblkitError(f"{key}.polygon: the first three points are collinear", path=scene_src,
-                              hint="start the polygon at a corner (fan triangulation from point 0)")
+        try:
+            F = triangulate_polygon(P)
+        except ValueError:
+            F = np.zeros((0, 3), np.int64)
+        tri_area = 0.5 * np.linalg.norm(np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]]), axis=1).sum()
+        area = np.linalg.norm(polygon_vector_area(P))
+        if not area > 0 or abs(tri_area - area) > 1e-6 * area:
+            raise IblkitError(f"{key}.polygon: no area, or the outline crosses itself", path=scene_src,
+                              hint="give the corners of a simple planar polygon, in order around it")
+        F = F.astype(np.uint32)
         return {"__arrays__": {"vertices": P.astype(np.float32), "faces": F}}
     raise AssertionError(kind)  # pragma: no cover
 
