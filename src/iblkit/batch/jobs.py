@@ -19,12 +19,14 @@
     out = "frames/frame_{frame:04d}.exr"
     spp = 16
     seed = 0
-    chunks = 1                        # spp chunks per frame (distinct seeds), merged by their mean
+    chunks = 1                        # split each frame into this many chunks of its pass schedule
 
-The merge is the mean over all the chunks' samples, as good as independent sampling of the total
-spp; one unsplit render is better still, because its multijitter samples are stratified over
-all of them (bench/batch.py: 4 × 16 spp merged ≈ 1.6× the RMSE of one 64-spp render, which is
-exactly the independent-chunk prediction). Split for wall-clock time across machines, not noise.
+A render of S spp is a schedule of passes (:func:`iblkit.render.render_pass_schedule`: about 4M
+samples each, every pass with its own seed). A chunk is a range of those passes, rendered with
+the frame's own seed; the merge is their spp-weighted mean, which is the unsplit render to float
+rounding (bench/batch.py: RMSE ratio 1.00). So ``chunks`` is at most the number of passes: a
+1920×1080 frame at 1024 spp has 64 passes of 16, a 96×54 preview at 64 spp only one. Split for
+wall-clock time across machines; the noise is that of the one render.
 
 Relative paths are relative to the jobs file's folder.
 """
@@ -62,19 +64,21 @@ class Task:
     retries: int = 2
 
 
-def chunk_seed(seed: int, chunk: int, chunks: int) -> int:
-    """The base seed of spp chunk *chunk* of *chunks*: the render's own seed when unsplit, distinct otherwise."""
-    if chunks == 1:
-        return int(seed)
-    return (int(seed) * 1_000_003 + 7_919 * (chunk + 1)) % (1 << 31)
+def split_passes(schedule: list[int], chunks: int) -> list[tuple[int, int]]:
+    """*chunks* contiguous ranges [a, b) of a pass *schedule* with near-equal spp (each ≥ one pass).
 
-
-def split_spp(spp: int, chunks: int) -> list[int]:
-    """spp as *chunks* near-equal parts, each ≥ 1 (the merge weights them by their spp)."""
-    if chunks < 1 or chunks > spp:
-        raise IblkitError(f"chunks must be in 1…spp ({spp}), got {chunks}")
-    base, extra = divmod(spp, chunks)
-    return [base + (1 if i < extra else 0) for i in range(chunks)]
+    The ranges tile 0 … len(schedule); the merge weights each chunk by its spp.
+    """
+    n = len(schedule)
+    if chunks < 1 or chunks > n:
+        raise IblkitError(f"chunks must be in 1…{n} (the passes of the render), got {chunks}")
+    cum = np.concatenate([[0], np.cumsum(schedule)])
+    cuts = [0]
+    for i in range(1, chunks):
+        j = int(np.argmin(np.abs(cum - cum[-1] * i / chunks)))
+        cuts.append(min(max(j, cuts[-1] + 1), n - (chunks - i)))
+    cuts.append(n)
+    return [(cuts[i], cuts[i + 1]) for i in range(chunks)]
 
 
 def _look(position, look_at, up=(0.0, 1.0, 0.0)) -> dict:
@@ -169,6 +173,30 @@ def load_jobs(path) -> tuple[list[Task], dict]:
     return tasks, {"retries": retries, "base": base}
 
 
+def _chunk_ranges(scene, spp: int, chunks: int, name: str, where: str, jobs_file: Path):
+    """The pass ranges of each chunk and their spp (one chunk: the whole render)."""
+    from iblkit.render import load_scene, render_pass_schedule
+    if chunks == 1:
+        return [None], [spp]
+    if chunks < 1:
+        raise IblkitError(f"{where} ({name}): chunks must be ≥ 1, got {chunks}", path=jobs_file)
+    if scene.spec["render"]["time_budget"] is not None:
+        raise IblkitError(f"{where} ({name}): a scene with render.time_budget cannot be split into chunks "
+                          "(its passes depend on its speed)", path=jobs_file, hint="give spp, or chunks = 1")
+    try:
+        schedule = render_pass_schedule(load_scene(scene), spp)
+    except IblkitError as e:
+        raise IblkitError(f"{where} ({name}): {e.message}", path=jobs_file, hint=e.hint) from None
+    if chunks > len(schedule):
+        cam = scene.spec["camera"]
+        raise IblkitError(f"{where} ({name}): chunks = {chunks}, but a {spp}-spp render of {cam['width']}×"
+                          f"{cam['height']} px is {len(schedule)} pass(es) {schedule[:6]}{'…' if len(schedule) > 6 else ''}"
+                          " (about 4M samples each); a chunk is a range of passes", path=jobs_file,
+                          hint=f"chunks ≤ {len(schedule)}, or more spp: chunks pay off for renders of many passes")
+    ranges = split_passes(schedule, chunks)
+    return ranges, [sum(schedule[a:b]) for a, b in ranges]
+
+
 def _render_tasks(j: dict, name: str, base: Path, jobs_file: Path, where: str, retries: int) -> list[Task]:
     from iblkit.render import load_scene
     scene_path = (base / str(j["render"])).resolve()
@@ -192,7 +220,7 @@ def _render_tasks(j: dict, name: str, base: Path, jobs_file: Path, where: str, r
     spp = int(j.get("spp", scene.spec["render"].get("spp") or 64))
     seed = int(j.get("seed", scene.spec["render"].get("seed") or 0))
     chunks = int(j.get("chunks", 1))
-    parts = split_spp(spp, chunks)
+    ranges, parts = _chunk_ranges(scene, spp, chunks, name, where, jobs_file)
     tasks = []
     for k, c in enumerate(cams):
         out = (base / out_t.format(frame=k)).resolve()
@@ -202,11 +230,11 @@ def _render_tasks(j: dict, name: str, base: Path, jobs_file: Path, where: str, r
             tasks.append(Task(fkey, "render", name, inputs, [out], dict(common, spp=spp, seed=seed), retries=retries))
             continue
         keys = []
-        for i, n in enumerate(parts):
+        for i, (a, b) in enumerate(ranges):
             cp = out.with_name(f"{out.stem}.chunk{i:03d}{out.suffix}")
             keys.append(f"{fkey}.chunk{i}")
             tasks.append(Task(keys[-1], "render", name, inputs, [cp],
-                              dict(common, spp=n, seed=chunk_seed(seed, i, chunks)), retries=retries))
+                              dict(common, spp=spp, seed=seed, passes=[a, b]), retries=retries))
         chunk_files = [t.outputs[0] for t in tasks[-chunks:]]
         tasks.append(Task(fkey, "merge", name, inputs, [out], {"chunks": [str(p) for p in chunk_files],
                                                                "spp": parts}, depends=keys, retries=retries))

@@ -54,19 +54,31 @@ def _scene_for(scene_path: str, camera: dict | None):
 
 
 def run_render(args: dict, out: str, threads: int | None = None) -> dict:
-    """Render one frame or spp chunk (``args``: scene, camera, spp, seed) to *out* (EXR, radiance only)."""
+    """Render one frame or chunk to *out* (EXR, radiance only).
+
+    ``args``: scene, camera, spp, seed and, for a chunk, passes = [a, b): the passes a … b−1 of
+    the spp-sample render (:func:`iblkit.render.render`).
+    """
     from iblkit.render import render
     from iblkit.io import write_image
     t0 = time.perf_counter()
     scene = _scene_for(args["scene"], args.get("camera"))
     with _threads(threads):
-        res = render(scene, spp=int(args["spp"]), seed=int(args["seed"]), aovs=())
-    write_image(out, res.image, metadata={"iblkit:spp": str(res.spp), "iblkit:seed": str(res.seed)})
+        passes = args.get("passes")
+        res = render(scene, spp=int(args["spp"]), seed=int(args["seed"]), aovs=(),
+                     passes=None if passes is None else tuple(passes))
+    meta = {"iblkit:spp": str(res.spp), "iblkit:seed": str(res.seed)}
+    if passes is not None:
+        meta["iblkit:passes"] = f"{passes[0]}-{passes[1]} of the {args['spp']}-spp render"
+    write_image(out, res.image, metadata=meta)
     return {"worker": _worker_name(), "seconds": time.perf_counter() - t0, "spp": res.spp}
 
 
 def merge_chunks(chunks: list[str], spp: list[int]) -> np.ndarray:
-    """The spp-weighted mean of chunk renders: exactly the mean over all their samples (box-filtered pixels)."""
+    """The spp-weighted mean of chunk renders, Σ nᵢ·imageᵢ / Σ nᵢ (float64), as float32 (H, W, C).
+
+    Chunks that are pass ranges of one render (``render(..., passes=(a, b))``) merge into that
+    render: it is the same sum over the same passes, to float rounding."""
     from iblkit.io import read_image
     acc = None
     for path, n in zip(chunks, spp):

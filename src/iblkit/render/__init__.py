@@ -9,10 +9,10 @@ Public API::
 The integrator (``iblpath``, :mod:`iblkit.render.integrator`) is registered with
 Mitsuba on first use; the scene format is documented in ``docs/scene-format.md``.
 """
-from iblkit.render.api import DEFAULT_AOVS, RenderResult, Scene, load_scene, render, write_render
+from iblkit.render.api import DEFAULT_AOVS, RenderResult, Scene, load_scene, render, render_pass_schedule, write_render
 from iblkit.render.envmap import mitsuba_texel_directions, paint_disk, to_mitsuba_bitmap
 from iblkit.render.integrator import DiskLight
 
-__all__ = ["DEFAULT_AOVS", "RenderResult", "Scene", "load_scene", "render", "write_render",
+__all__ = ["DEFAULT_AOVS", "RenderResult", "Scene", "load_scene", "render", "render_pass_schedule", "write_render",
            "DiskLight", "mitsuba_texel_directions",
            "paint_disk", "to_mitsuba_bitmap"]

@@ -182,7 +182,7 @@ def _with_overrides(scene: Scene, spp, seed, time_budget, max_depth, crop=None) 
 
 def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_AOVS,
            time_budget: float | None = None, max_depth: int | None = None,
-           crop=None) -> RenderResult:
+           crop=None, passes: tuple[int, int] | None = None) -> RenderResult:
     """Render *scene* (a :class:`Scene`, path or dict) with the ``iblpath`` integrator.
 
     spp : samples per pixel (default: the scene's ``render.spp``). With a time budget it is
@@ -196,6 +196,11 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     max_depth : overrides ``render.max_depth`` (Mitsuba convention, 2 = direct only).
     crop : (row0, col0, height, width): render only this window of the frame (the pixels the
         full frame has there, up to noise: the random numbers differ).
+    passes : (a, b): render only passes a … b−1 of the *spp*-sample schedule
+        (:func:`render_pass_schedule`), each with the seed it has in the whole render; the image is
+        their mean and ``spp`` the samples they took. Ranges that tile 0 … len(schedule) merged by
+        their spp-weighted mean are the whole render (to float rounding): a render split into
+        chunks across machines. Not with a time budget.
     """
     from iblkit._mitsuba import mitsuba
     from iblkit.render.build import build_mitsuba_scene
@@ -218,20 +223,51 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     base_scene._env_mapping = sc._env_mapping
     budget = r["time_budget"]
     # spp: given, else 64; with a time budget it is a cap (default: run until the budget is spent)
-    total = r["spp"] if r["spp"] is not None else (MAX_BUDGET_SPP if budget is not None else DEFAULT_SPP)
-    cam = sc.spec["camera"]
-    npix = cam["crop"][2] * cam["crop"][3] if cam.get("crop") else cam["width"] * cam["height"]
-    schedule = pass_schedule(total, npix, r["pass_spp"])
+    schedule = render_pass_schedule(sc)
+    first = 0
+    if passes is not None:
+        first, last = _pass_range(passes, len(schedule), budget, sc)
+        schedule = schedule[first:last]
     acc, taken, k, seconds = _render_passes(mi, mscene, integ, schedule, r["seed"], budget, bar_total=(
-        None if (budget is not None and r["spp"] is None) else total))
+        None if (budget is not None and r["spp"] is None) else sum(schedule)), first=first)
     image, res_aovs = _split_aovs((acc / taken).astype(np.float32), aovs, names)
     return RenderResult(image=image, aovs=res_aovs, object_names=list(names), spp=taken,
                         seed=r["seed"], passes=k, seconds=seconds, variant=mi.variant(),
                         inputs=sc.input_files())
 
 
-def _render_passes(mi, mscene, integ, schedule, seed, budget, bar_total):
-    """Render the passes of *schedule* (each with its own seed) and sum them; with a time budget,
+def render_pass_schedule(scene, spp: int | None = None) -> list[int]:
+    """The passes (spp of each, :func:`pass_schedule`) that :func:`render` takes for *scene* at *spp*
+    (default: the scene's ``render.spp``, else 64; with a time budget, the most it may take)."""
+    sc = load_scene(scene)
+    r = sc.spec["render"]
+    if spp is None:
+        spp = r["spp"]
+    total = spp if spp is not None else (MAX_BUDGET_SPP if r["time_budget"] is not None else DEFAULT_SPP)
+    cam = sc.spec["camera"]
+    npix = cam["crop"][2] * cam["crop"][3] if cam.get("crop") else cam["width"] * cam["height"]
+    return pass_schedule(int(total), npix, r["pass_spp"])
+
+
+def _pass_range(passes, n: int, budget, sc: Scene) -> tuple[int, int]:
+    try:
+        a, b = (int(v) for v in passes)
+        if (a, b) != tuple(passes):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise IblkitError(f"passes must be (first, stop) integers, got {passes!r}") from None
+    if not 0 <= a < b <= n:
+        raise IblkitError(f"passes {passes!r}: the render has {n} pass(es), so 0 ≤ first < stop ≤ {n}",
+                          path=sc.source, hint="see render_pass_schedule(scene, spp)")
+    if budget is not None:
+        raise IblkitError("passes and a time budget exclude each other (a budget run's passes depend on "
+                          "its speed)", path=sc.source, hint="give spp instead of render.time_budget")
+    return a, b
+
+
+def _render_passes(mi, mscene, integ, schedule, seed, budget, bar_total, first: int = 0):
+    """Render the passes of *schedule* (each with its own seed; the first is pass *first* of the
+    whole render) and sum them; with a time budget,
     stop when the next pass would not fit (a last, smaller power-of-four pass uses what is left, so
     a budget run that took N samples is the fixed run of N samples). Returns (Σ n·image, N, passes, s)."""
     from iblkit import progress
@@ -250,7 +286,7 @@ def _render_passes(mi, mscene, integ, schedule, seed, budget, bar_total):
                         break
                     n, last = 1 << (2 * ((min(fit, n).bit_length() - 1) // 2)), True
             tp = time.perf_counter()
-            img = mi.render(mscene, integrator=integ, spp=n, seed=_pass_seed(seed, k))
+            img = mi.render(mscene, integrator=integ, spp=n, seed=_pass_seed(seed, first + k))
             arr = np.array(img, dtype=np.float64)
             acc = arr * n if acc is None else acc + arr * n
             taken += n
