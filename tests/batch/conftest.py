@@ -30,9 +30,10 @@ def tiny_scene(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def cluster_client():
-    from distributed import Client, LocalCluster
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=50)
+    """The local cluster a batch starts: here 2 CPU process workers (nannies restart a killed one)."""
+    from distributed import Client
+    from iblkit.batch.cluster import local_workers, start_local_cluster
+    cluster = start_local_cluster(local_workers(2, "none"), silence_logs=50)
     client = Client(cluster)
     yield client
     client.close()

@@ -76,7 +76,7 @@ def test_turntable_survives_a_killed_worker_and_resumes(tmp_path, tiny_scene, cl
     os.utime(tiny_scene, (time.time() - 3600, time.time() - 3600))
 
 
-def test_failures_are_retried_and_reported(tmp_path, tiny_scene, cluster_client):
+def test_failures_are_retried_and_reported_and_chunks_merge_into_one_render(tmp_path, tiny_scene, cluster_client):
     jobs = tmp_path / "jobs.toml"
     jobs.write_text(f"""
 retries = 1
@@ -89,27 +89,33 @@ outputs = ["never.html"]
 name = "still"
 render = "{tiny_scene}"
 out = "still.exr"
-spp = 4
+spp = 5
+seed = 4
 chunks = 2
 """)
-    res = run_batch(jobs, client=cluster_client, threads=1)
+    # through --scheduler: the running cluster's address
+    res = run_batch(jobs, scheduler=cluster_client.scheduler.address, threads=1)
     assert res.failed == ["broken"]
     assert "not a folder" in res.tasks["broken"]["error"]
+    # retries = 1: the scheduler sent the failing task to a worker twice
+    key = res.tasks["broken"]["key"]
+    story = cluster_client.story(key)
+    assert sum(1 for s in story if s[:2] == ("scheduler", key) and s[3] == "processing") == 2, story
     assert res.tasks["still"]["status"] == "done" and (tmp_path / "still.exr").is_file()
     assert not list(tmp_path.glob("still.chunk*"))  # the chunks were merged and removed
     from iblkit.io import read_header, read_image
-    assert read_header(tmp_path / "still.exr").metadata.get("iblkit:spp") == "4"
-    # the merge is the mean of the chunks, each a render with its own seed: redo both here
+    assert read_header(tmp_path / "still.exr").metadata.get("iblkit:spp") == "5"
+    # 32×18 px at 5 spp is two passes (4, 1): each chunk one of them; merged, the unsplit render
     from iblkit.batch import load_jobs
     from iblkit.batch.tasks import run_render
     chunks = [t for t in load_jobs(jobs)[0] if t.key.startswith("still.chunk")]
-    assert len({t.args["seed"] for t in chunks}) == 2
-    imgs = []
-    for i, t in enumerate(chunks):
-        run_render(t.args, str(tmp_path / f"c{i}.exr"), threads=1)
-        imgs.append(read_image(tmp_path / f"c{i}.exr").astype(np.float64) * t.args["spp"])
-    assert np.abs(imgs[0] - imgs[1]).mean() > 0  # distinct seeds, distinct samples
-    np.testing.assert_array_equal(read_image(tmp_path / "still.exr"), (sum(imgs) / 4).astype(np.float32))
+    assert [t.args["passes"] for t in chunks] == [[0, 1], [1, 2]]
+    run_render({"scene": str(tiny_scene), "camera": None, "spp": 5, "seed": 4}, str(tmp_path / "one.exr"), 1)
+    run_render({"scene": str(tiny_scene), "camera": None, "spp": 5, "seed": 5}, str(tmp_path / "other.exr"), 1)
+    one, merged = read_image(tmp_path / "one.exr"), read_image(tmp_path / "still.exr")
+    noise = np.abs(read_image(tmp_path / "other.exr") - one).max()
+    diff = np.abs(merged - one).max()
+    assert diff <= 1e-6 * one.max() and diff < 1e-4 * noise, (diff, noise)
 
 
 def test_cli_batch(tmp_path, tiny_scene, capsys):
@@ -122,5 +128,28 @@ def test_cli_batch(tmp_path, tiny_scene, capsys):
     assert doc["counts"] == {"done": 2}
     assert main(["batch", str(tmp_path / "missing.toml")]) == 2
     assert "jobs file not found" in capsys.readouterr().err
+
+
+def test_gpu_worker_is_pinned_and_refuses_to_render_without_its_device(tmp_path, tiny_scene):
+    """A real worker started for device 7 (none here): its environment, and a render refused, not
+    run on the CPU. (No GPU on this machine: a render on one is not tested here.)"""
+    from distributed import Client
+    from iblkit.batch.cluster import local_workers, start_local_cluster
+    from iblkit.batch.tasks import run_task
+    cluster = start_local_cluster(local_workers(None, "7"), silence_logs=50)
+    client = Client(cluster)
+    try:
+        env = client.run(lambda: (os.environ.get("CUDA_VISIBLE_DEVICES"), os.environ.get("IBLKIT_VARIANT")))
+        assert list(env.values()) == [("7", "cuda_ad_rgb")]
+        assert list(client.scheduler_info()["workers"].values())[0]["resources"] == {"GPU": 1}
+        fut = client.submit(run_task, "render", {"scene": str(tiny_scene), "camera": None, "spp": 1, "seed": 0},
+                            str(tmp_path / "x.exr"), 1, pure=False)
+        import pytest
+        with pytest.raises(RuntimeError, match="cuda_ad_rgb.*CUDA_VISIBLE_DEVICES=7"):
+            fut.result()
+        assert not (tmp_path / "x.exr").exists()
+    finally:
+        client.close()
+        cluster.close()
 
 

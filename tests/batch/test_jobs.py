@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from iblkit.batch import chunk_seed, load_jobs, merge_chunks, path_cameras, split_spp, turntable_cameras
+from iblkit.batch import load_jobs, merge_chunks, path_cameras, split_passes, turntable_cameras
 from iblkit.errors import IblkitError
 
 
@@ -26,12 +26,17 @@ def test_camera_path_hits_its_keyframes():
     np.testing.assert_allclose(cams[2]["position"], [1.5, 1, 1.5])
 
 
-def test_spp_split_and_distinct_seeds():
-    assert split_spp(10, 4) == [3, 3, 2, 2] and sum(split_spp(257, 8)) == 257
+def test_chunks_are_contiguous_pass_ranges_of_near_equal_spp():
+    sched = [16] * 6 + [4, 4, 1]
+    r = split_passes(sched, 4)
+    assert r[0][0] == 0 and r[-1][1] == len(sched) and all(a < b for a, b in r)
+    assert all(r[i][1] == r[i + 1][0] for i in range(3))                      # they tile the schedule
+    spp = [sum(sched[a:b]) for a, b in r]
+    assert sum(spp) == 105 and max(spp) - min(spp) <= 16                   # within one pass of equal
+    assert split_passes([4, 1], 2) == [(0, 1), (1, 2)] and split_passes([64], 1) == [(0, 1)]
+    assert split_passes([16, 1, 1, 1], 3) == [(0, 1), (1, 2), (2, 4)]     # each chunk ≥ one pass
     with pytest.raises(IblkitError):
-        split_spp(4, 5)
-    seeds = [chunk_seed(7, i, 16) for i in range(16)]
-    assert len(set(seeds)) == 16 and chunk_seed(7, 0, 1) == 7
+        split_passes([4, 1], 3)
 
 
 def test_merge_is_the_mean_over_all_samples(tmp_path):
@@ -51,7 +56,9 @@ def test_jobs_file_errors(tmp_path, tiny_scene):
     for text, msg in [("jobs = 3", "no [[jobs]]"), ("[[jobs]]\nname='a'", "exactly one of"),
                       ("[[jobs]]\ncommand='demo'", "must name its outputs"),
                       (f"[[jobs]]\nrender='{tiny_scene}'\nframes=3\nout='x.exr'", "{frame}"),
-                      ("[[jobs]]\ncomand='x'", "unknown key"), ("[[jobs]\n", "TOML")]:
+                      ("[[jobs]]\ncomand='x'", "unknown key"), ("[[jobs]\n", "TOML"),
+                      (f"[[jobs]]\nrender='{tiny_scene}'\nspp=4\nchunks=2", "1 pass"),
+                      (f"gpus='0,,1'\n[[jobs]]\nrender='{tiny_scene}'", "device")]:
         bad.write_text(text)
         with pytest.raises(IblkitError, match=msg.replace("[", r"\[").replace("{", r"\{")):
             load_jobs(bad)
@@ -66,12 +73,14 @@ render = "{tiny_scene}"
 frames = 3
 turntable = {{ center = [0, 0.3, 0] }}
 out = "f/{{frame}}.exr"
-spp = 8
+spp = 9
 chunks = 2
 """)
-    tasks, _ = load_jobs(jobs)
+    tasks, _ = load_jobs(jobs)     # 32×18 px at 9 spp: passes [4, 4, 1]
     assert [t.key for t in tasks] == ["tt[0].chunk0", "tt[0].chunk1", "tt[0]", "tt[1].chunk0", "tt[1].chunk1",
                                       "tt[1]", "tt[2].chunk0", "tt[2].chunk1", "tt[2]"]
     assert tasks[2].depends == ["tt[0].chunk0", "tt[0].chunk1"] and tasks[2].outputs == [tmp_path / "f" / "0.exr"]
-    assert tasks[0].args["seed"] != tasks[1].args["seed"] and tasks[0].args["spp"] == 4
+    # one schedule for every chunk (same spp and seed), each its own range of passes
+    assert [t.args["passes"] for t in tasks[:2]] == [[0, 1], [1, 3]] and tasks[2].args["spp"] == [4, 5]
+    assert {(t.args["spp"], t.args["seed"]) for t in tasks if t.kind == "render"} == {(9, 0)}
     assert str(tiny_scene) in [str(p) for p in tasks[0].inputs]

@@ -3,6 +3,7 @@
 ::
 
     retries = 2                       # per task (default 2); a worker lost mid-task is rescheduled too
+    gpus = "auto"                     # local cluster: "auto" (one worker per CUDA device found), "none", [0, 1]
 
     [[jobs]]                          # any iblkit command with its arguments
     name = "sun"
@@ -141,7 +142,7 @@ def load_jobs(path) -> tuple[list[Task], dict]:
     jobs = doc.get("jobs")
     if not isinstance(jobs, list) or not jobs:
         raise IblkitError("no [[jobs]] in the jobs file", path=path, hint="see iblkit batch --help")
-    unknown = set(doc) - {"jobs", "retries"}
+    unknown = set(doc) - {"jobs", "retries", "gpus"}
     if unknown:
         raise IblkitError(f"unknown top-level key(s): {', '.join(sorted(unknown))}", path=path)
     retries = int(doc.get("retries", 2))
@@ -170,7 +171,13 @@ def load_jobs(path) -> tuple[list[Task], dict]:
                               {"argv": argv, "cwd": str(base)}, retries=r))
         else:
             tasks += _render_tasks(j, name, base, path, where, r)
-    return tasks, {"retries": retries, "base": base}
+    gpus = doc.get("gpus", "auto")
+    try:
+        from iblkit.batch.cluster import parse_gpus
+        parse_gpus(gpus)
+    except IblkitError as e:
+        raise IblkitError(e.message, path=path, hint=e.hint) from None
+    return tasks, {"retries": retries, "base": base, "gpus": gpus}
 
 
 def _chunk_ranges(scene, spp: int, chunks: int, name: str, where: str, jobs_file: Path):

@@ -1,9 +1,11 @@
 """Run a batch on Dask distributed: a LocalCluster by default, or an existing scheduler.
 
 One worker per machine, one task at a time, with all the machine's threads
-(Mitsuba parallelises inside a render). For Slurm/PBS clusters start the
-workers with dask-jobqueue (``SLURMCluster(cores=…, processes=1)``;
-``cluster.scale(N)``) and pass its ``scheduler_address`` as ``--scheduler``.
+(Mitsuba parallelises inside a render); on a machine with CUDA devices, one
+worker per device, pinned to it (:mod:`iblkit.batch.cluster`). For Slurm/PBS
+clusters start the workers with dask-jobqueue (``SLURMCluster(cores=…,
+processes=1)``; ``cluster.scale(N)``) and pass its ``scheduler_address`` as
+``--scheduler`` (docs/cli.md).
 
 Resuming: a task whose outputs all exist and are newer than every input is
 skipped (a render chunk's merged output counts for its chunks). Every
@@ -50,6 +52,7 @@ class BatchResult:
     tasks: dict = field(default_factory=dict)
     seconds: float = 0.0
     scheduler: str = ""
+    workers: list = field(default_factory=list)     # a local cluster's workers: name, env, resources
 
     @property
     def failed(self) -> list[str]:
@@ -62,8 +65,8 @@ class BatchResult:
         return out
 
     def summary(self) -> dict:
-        return {"scheduler": self.scheduler, "seconds": round(self.seconds, 3), "counts": self.counts(),
-                "tasks": self.tasks}
+        return {"scheduler": self.scheduler, "workers": self.workers, "seconds": round(self.seconds, 3),
+                "counts": self.counts(), "tasks": self.tasks}
 
 
 def _plan(tasks: list[Task]) -> tuple[list[Task], dict]:
@@ -96,20 +99,29 @@ def _clean_temporaries(tasks: list[Task], before: float) -> int:
     return n
 
 
-def run_batch(jobs_file, *, scheduler: str | None = None, workers: int = 1, threads: int | None = None,
-              retries: int | None = None, client=None, on_progress=None) -> BatchResult:
+def run_batch(jobs_file, *, scheduler: str | None = None, workers: int | None = None, gpus=None,
+              threads: int | None = None, retries: int | None = None, client=None, on_progress=None) -> BatchResult:
     """Run every task of *jobs_file* that is not up to date; returns a :class:`BatchResult`.
 
-    scheduler : ``tcp://HOST:PORT`` of a running Dask scheduler (default: a LocalCluster of
-        *workers* process workers, one task each at a time).
+    scheduler : ``tcp://HOST:PORT`` of a running Dask scheduler (default: a local cluster of
+        process workers, one task each at a time: :func:`iblkit.batch.cluster.local_workers`).
+    workers, gpus : the local cluster's CPU workers (default 1) or CUDA devices ("auto": every
+        device found, one worker each; "none"; "0,1"); *gpus* defaults to the jobs file's ``gpus``.
     threads : Dr.Jit threads per render (default: all the worker machine's cores).
     client : an existing ``distributed.Client`` (tests, notebooks); overrides *scheduler*.
     on_progress : called with (done, total) after each task finishes.
     """
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
+    from iblkit.batch.cluster import local_workers, start_local_cluster
     t0 = time.time()
     tasks, opts = load_jobs(jobs_file)
+    gpus = opts.get("gpus") if gpus is None else gpus
+    if (scheduler or client is not None) and gpus not in (None, "auto"):
+        raise IblkitError("gpus is for the local cluster: an existing cluster's workers pin their own devices",
+                          path=scheduler, hint="start one worker per GPU with CUDA_VISIBLE_DEVICES set "
+                                               "(docs/cli.md, GPU workers)")
+    layout = local_workers(workers, gpus) if not (scheduler or client is not None) else None
     todo, records = _plan(tasks)
     result = BatchResult(tasks=dict(records))
     for t in tasks:
@@ -128,8 +140,8 @@ def run_batch(jobs_file, *, scheduler: str | None = None, workers: int = 1, thre
                     raise IblkitError(f"cannot reach the Dask scheduler: {e}", path=scheduler,
                                       hint="start one with `dask scheduler` (and `dask worker ADDRESS`)") from None
             else:
-                own = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=40)
+                own = start_local_cluster(layout)
+                result.workers = layout
                 client = Client(own)
         result.scheduler = client.scheduler.address
         futures, by_key = {}, {}
@@ -142,9 +154,11 @@ def run_batch(jobs_file, *, scheduler: str | None = None, workers: int = 1, thre
             futures[t.key] = fut
             by_key[fut.key] = t
         done = 0
+        if on_progress:
+            on_progress(0, len(futures))
         for fut in as_completed(list(futures.values())):
             t = by_key[fut.key]
-            rec = {"job": t.job, "outputs": [str(p) for p in t.outputs]}
+            rec = {"job": t.job, "outputs": [str(p) for p in t.outputs], "key": fut.key}
             try:
                 info = fut.result()
                 rec.update(status="done", worker=info.get("worker"), seconds=round(info.get("seconds", 0.0), 3))

@@ -53,6 +53,16 @@ def _scene_for(scene_path: str, camera: dict | None):
     return load_scene(raw)
 
 
+def check_variant(actual: str, wanted: str | None) -> None:
+    """Refuse to render on another Mitsuba variant than the worker was started for (``IBLKIT_VARIANT``,
+    e.g. a GPU worker's ``cuda_ad_rgb``): Mitsuba would fall back to its slow scalar CPU variant."""
+    if wanted and actual != wanted:
+        dev = os.environ.get("CUDA_VISIBLE_DEVICES")
+        raise RuntimeError(f"this worker was started for Mitsuba's {wanted} variant"
+                           f"{f' (CUDA_VISIBLE_DEVICES={dev})' if dev is not None else ''}, but {actual} is "
+                           "what works here: its device or backend is unusable")
+
+
 def run_render(args: dict, out: str, threads: int | None = None) -> dict:
     """Render one frame or chunk to *out* (EXR, radiance only).
 
@@ -61,7 +71,9 @@ def run_render(args: dict, out: str, threads: int | None = None) -> dict:
     """
     from iblkit.render import render
     from iblkit.io import write_image
+    from iblkit._mitsuba import variant
     t0 = time.perf_counter()
+    check_variant(variant(), os.environ.get("IBLKIT_VARIANT"))
     scene = _scene_for(args["scene"], args.get("camera"))
     with _threads(threads):
         passes = args.get("passes")
