@@ -10,12 +10,12 @@
    A cluster of N machines, one worker each with all its cores, gives ≈ N× one machine's
    frames per second for a sequence (frames are independent; the per-job overhead above
    is the cost).
-3. spp chunks: 4 chunks of S/4 spp (distinct seeds) merged by the batch against one render
-   of S spp, both as RMSE against a 16·S-spp reference, and against the prediction for
-   independent chunks, RMSE(one render of S/4 spp) / √4. The merge is the mean over all the
-   samples, so it meets that prediction; it does not reach one render of S spp, whose
-   multijitter samples are stratified over all S (measured here: error ∝ spp^-0.8, not
-   spp^-0.5), which splitting into chunks with their own seeds gives up.
+3. spp chunks: one render of S spp split by the batch into k chunks, each a range of the
+   render's pass schedule (its passes hold at least 2M samples: a render has to be that big to
+   be split at all), on 2 process workers, and merged; against the same render unsplit, both as
+   RMSE against a 4·S-spp reference (another seed). The chunks take the same passes with the
+   same seeds, so the merge is the unsplit render to float rounding: RMSE ratio 1.00 and a max
+   difference of float32 rounding (≈ 1e-7 of the image's peak).
 
 Run: ``python bench/batch.py [--quick]``. Prints tables.
 """
@@ -137,52 +137,66 @@ def chunks(root: Path, size: tuple, spp: int, n_chunks: int) -> list:
     from iblkit.batch import run_batch
     from iblkit.batch.tasks import run_render
     from iblkit.io import read_image
+    from iblkit.render import load_scene, render_pass_schedule
     scene = make_scene(root, *size)
-    run_render({"scene": str(scene), "camera": None, "spp": 16 * spp, "seed": 99}, str(root / "ref.exr"))
+    schedule = render_pass_schedule(load_scene(scene), spp)
+    assert len(schedule) >= n_chunks, f"{spp} spp at {size} is only {len(schedule)} passes {schedule}"
+    run_render({"scene": str(scene), "camera": None, "spp": 4 * spp, "seed": 99}, str(root / "ref.exr"))
+    t0 = time.perf_counter()
     run_render({"scene": str(scene), "camera": None, "spp": spp, "seed": 0}, str(root / "one.exr"))
-    run_render({"scene": str(scene), "camera": None, "spp": spp // n_chunks, "seed": 1}, str(root / "part.exr"))
+    t_one = time.perf_counter() - t0
     cl, client = cluster(2, 1)
     try:
+        warm(client, scene, 1)
         jobs = jobs_file(root, "chunks", f'[[jobs]]\nname = "hero"\nrender = "{scene}"\nout = "merged.exr"\n'
                          f'spp = {spp}\nchunks = {n_chunks}\nseed = 0\n')
+        t0 = time.perf_counter()
         res = run_batch(jobs, client=client, threads=1)
+        t_chunks = time.perf_counter() - t0
         assert res.failed == [], res.tasks
     finally:
         client.close()
         cl.close()
     ref = read_image(root / "ref.exr").astype(np.float64)
+    one, merged = read_image(root / "one.exr").astype(np.float64), read_image(root / "merged.exr").astype(np.float64)
     mean = ref.mean()
 
-    def rmse(p):
-        return float(np.sqrt(np.mean((read_image(p) - ref) ** 2)) / mean)
+    def rmse(img):
+        return float(np.sqrt(np.mean((img - ref) ** 2)) / mean)
 
-    r1, rc, rp = rmse(root / "one.exr"), rmse(root / "merged.exr"), rmse(root / "part.exr")
-    pred = rp / np.sqrt(n_chunks)
-    return [[f"one render, {spp} spp", f"{r1:.4f}", "1.00", f"{r1 / pred:.2f}"],
-            [f"one render, {spp // n_chunks} spp", f"{rp:.4f}", f"{rp / r1:.2f}", "—"],
-            [f"independent-chunk prediction: that / √{n_chunks}", f"{pred:.4f}", f"{pred / r1:.2f}", "1.00"],
-            [f"{n_chunks} chunks × {spp // n_chunks} spp, merged by the batch", f"{rc:.4f}", f"{rc / r1:.2f}",
-             f"{rc / pred:.2f}"]]
+    r1, rc = rmse(one), rmse(merged)
+    diff = float(np.abs(merged - one).max() / np.abs(one).max())
+    passes = f"{len(schedule)} passes of {sorted(set(schedule), reverse=True)}"
+    return [[f"one render, {spp} spp ({passes}), 2 threads", f"{r1:.5f}", "1.00", "—", f"{t_one:.1f}"],
+            [f"{n_chunks} chunks of its passes on 2 workers × 1 thread, merged", f"{rc:.5f}", f"{rc / r1:.2f}",
+             f"{diff:.1e}", f"{t_chunks:.1f}"]]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer jobs and smaller renders")
+    ap.add_argument("--only", choices=("overhead", "throughput", "chunks"), help="run one table")
     a = ap.parse_args(argv)
     import logging
     logging.getLogger("distributed").setLevel(logging.ERROR)  # closing clusters logs at INFO otherwise
     n_jobs, frames, size, spp = (10, 4, (96, 54), 64) if a.quick else (40, 8, (160, 90), 64)
+    # a render of 64×36 px has passes of 1024 spp (2.4M samples): k chunks need k·1024 spp
+    n_chunks = 2 if a.quick else 4
     with tempfile.TemporaryDirectory() as td:
         root = Path(td)
-        print_table("per-job overhead (warm 1-worker LocalCluster vs direct calls in one process)",
-                    ["jobs", "batch ms/job", "direct ms/job", "overhead ms/job", "< 1 s"], overhead(root, n_jobs))
-        print_table(f"turntable throughput, {frames} frames {size[0]}×{size[1]} at {spp} spp (this machine)",
-                    ["layout", "frames", "best seconds", "frames/s", "ratio vs 1×2"], throughput(root, frames, size, spp))
-        print("On one machine both layouts share the same cores, so they should match (ratio ≈ 1); "
-              "N machines with one worker each give ≈ N× the frames per second of one.")
-        print_table(f"spp chunks vs one render (RMSE / mean against {16 * spp} spp)",
-                    ["render", "relative RMSE", "ratio vs one render", "ratio vs prediction"],
-                    chunks(root, size, spp, 4))
+        want = (lambda name: a.only in (None, name))
+        if want("overhead"):
+            print_table("per-job overhead (warm 1-worker LocalCluster vs direct calls in one process)",
+                        ["jobs", "batch ms/job", "direct ms/job", "overhead ms/job", "< 1 s"], overhead(root, n_jobs))
+        if want("throughput"):
+            print_table(f"turntable throughput, {frames} frames {size[0]}×{size[1]} at {spp} spp (this machine)",
+                        ["layout", "frames", "best seconds", "frames/s", "ratio vs 1×2"], throughput(root, frames, size, spp))
+            print("On one machine both layouts share the same cores, so they should match (ratio ≈ 1); "
+                  "N machines with one worker each give ≈ N× the frames per second of one.")
+        if want("chunks"):
+            print_table("spp chunks vs one render (RMSE / mean against a render of 4× the spp, another seed)",
+                        ["render", "relative RMSE", "RMSE ratio vs one render", "max |merged − one| / peak",
+                         "seconds"], chunks(root, (64, 36), 1024 * n_chunks, n_chunks))
     return 0
 
 

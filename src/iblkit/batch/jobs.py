@@ -22,8 +22,8 @@
     seed = 0
     chunks = 1                        # split each frame into this many chunks of its pass schedule
 
-A render of S spp is a schedule of passes (:func:`iblkit.render.render_pass_schedule`: about 4M
-samples each, every pass with its own seed). A chunk is a range of those passes, rendered with
+A render of S spp is a schedule of passes (:func:`iblkit.render.render_pass_schedule`: at least 2M
+samples and ``render.pass_spp`` each, every pass with its own seed). A chunk is a range of those passes, rendered with
 the frame's own seed; the merge is their spp-weighted mean, which is the unsplit render to float
 rounding (bench/batch.py: RMSE ratio 1.00). So ``chunks`` is at most the number of passes: a
 1920×1080 frame at 1024 spp has 64 passes of 16, a 96×54 preview at 64 spp only one. Split for
@@ -198,7 +198,7 @@ def _chunk_ranges(scene, spp: int, chunks: int, name: str, where: str, jobs_file
         cam = scene.spec["camera"]
         raise IblkitError(f"{where} ({name}): chunks = {chunks}, but a {spp}-spp render of {cam['width']}×"
                           f"{cam['height']} px is {len(schedule)} pass(es) {schedule[:6]}{'…' if len(schedule) > 6 else ''}"
-                          " (about 4M samples each); a chunk is a range of passes", path=jobs_file,
+                          " (passes hold at least 2M samples); a chunk is a range of passes", path=jobs_file,
                           hint=f"chunks ≤ {len(schedule)}, or more spp: chunks pay off for renders of many passes")
     ranges = split_passes(schedule, chunks)
     return ranges, [sum(schedule[a:b]) for a, b in ranges]
