@@ -1,6 +1,9 @@
 """Batches on a real LocalCluster of 2 process workers: a turntable, a worker killed mid-batch, resuming."""
+import io
+import json
 import os
 import signal
+import sys
 import threading
 import time
 
@@ -118,16 +121,49 @@ chunks = 2
     assert diff <= 1e-6 * one.max() and diff < 1e-4 * noise, (diff, noise)
 
 
-def test_cli_batch(tmp_path, tiny_scene, capsys):
+class _Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_cli_batch_draws_a_progress_bar_and_resumes(tmp_path, tiny_scene, capsys, monkeypatch):
     from iblkit.cli import main
     jobs = _jobs(tmp_path, tiny_scene).read_text().replace("frames = 4", "frames = 2")
     (tmp_path / "j.toml").write_text(jobs)
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    assert main(["batch", str(tmp_path / "j.toml"), "--threads", "1", "--gpus", "none"]) == 0
+    monkeypatch.undo()
+    assert "batch: 2 tasks — 2 done, 0 skipped" in capsys.readouterr().out
+    assert "2/2" in term.getvalue() and "task" in term.getvalue()      # the bar spans the batch's tasks
+    # one frame lost: only it is rendered again
+    (tmp_path / "frames" / "frame_0001.exr").unlink()
     assert main(["batch", str(tmp_path / "j.toml"), "--threads", "1", "--json"]) == 0
-    import json
     doc = json.loads(capsys.readouterr().out)
-    assert doc["counts"] == {"done": 2}
+    assert doc["counts"] == {"done": 1, "skipped": 1} and doc["tasks"]["turntable[1]"]["status"] == "done"
+    assert [w["env"] for w in doc["workers"]] == [{"IBLKIT_NO_CUDA": "1"}]   # no CUDA device here
     assert main(["batch", str(tmp_path / "missing.toml")]) == 2
     assert "jobs file not found" in capsys.readouterr().err
+    assert main(["batch", str(tmp_path / "j.toml"), "--gpus", "0,0"]) == 2
+    assert "--gpus" in capsys.readouterr().err
+
+
+def test_temporaries_of_killed_tasks_are_removed(tmp_path):
+    from iblkit.batch.jobs import Task
+    from iblkit.batch.run import _clean_temporaries
+    out = tmp_path / "f" / "frame_0001.exr"
+    out.parent.mkdir()
+    left = out.parent / ".frame_0001.x1y2.exr"       # what atomic_output leaves when killed mid-write
+    left.write_bytes(b"half")
+    other = out.parent / ".frame_0002.x1y2.exr"      # not this batch's output: kept
+    other.write_bytes(b"")
+    fresh = out.parent / ".frame_0001.new.exr"       # written after the batch began (another run): kept
+    fresh.write_bytes(b"")
+    t = time.time()
+    os.utime(left, (t - 60, t - 60))
+    os.utime(fresh, (t + 60, t + 60))
+    assert _clean_temporaries([Task("k", "render", "j", [], [out])], before=t) == 1
+    assert not left.exists() and other.exists() and fresh.exists()
 
 
 def test_gpu_worker_is_pinned_and_refuses_to_render_without_its_device(tmp_path, tiny_scene):
