@@ -15,7 +15,7 @@
    be split at all), on 2 process workers, and merged; against the same render unsplit, both as
    RMSE against a 4·S-spp reference (another seed). The chunks take the same passes with the
    same seeds, so the merge is the unsplit render to float rounding: RMSE ratio 1.00 and a max
-   difference of float32 rounding (≈ 1e-7 of the image's peak).
+   difference of float32 rounding (≤ 1e-7 of the image's peak; 0 when each chunk is one pass).
 
 Run: ``python bench/batch.py [--quick]``. Prints tables.
 """
@@ -142,23 +142,20 @@ def chunks(root: Path, size: tuple, spp: int, n_chunks: int) -> list:
     schedule = render_pass_schedule(load_scene(scene), spp)
     assert len(schedule) >= n_chunks, f"{spp} spp at {size} is only {len(schedule)} passes {schedule}"
     run_render({"scene": str(scene), "camera": None, "spp": 4 * spp, "seed": 99}, str(root / "ref.exr"))
-    t0 = time.perf_counter()
     run_render({"scene": str(scene), "camera": None, "spp": spp, "seed": 0}, str(root / "one.exr"))
-    t_one = time.perf_counter() - t0
     cl, client = cluster(2, 1)
     try:
         warm(client, scene, 1)
         jobs = jobs_file(root, "chunks", f'[[jobs]]\nname = "hero"\nrender = "{scene}"\nout = "merged.exr"\n'
                          f'spp = {spp}\nchunks = {n_chunks}\nseed = 0\n')
-        t0 = time.perf_counter()
         res = run_batch(jobs, client=client, threads=1)
-        t_chunks = time.perf_counter() - t0
         assert res.failed == [], res.tasks
     finally:
         client.close()
         cl.close()
     ref = read_image(root / "ref.exr").astype(np.float64)
-    one, merged = read_image(root / "one.exr").astype(np.float64), read_image(root / "merged.exr").astype(np.float64)
+    one = read_image(root / "one.exr").astype(np.float64)
+    merged = read_image(root / "merged.exr").astype(np.float64)
     mean = ref.mean()
 
     def rmse(img):
@@ -167,9 +164,9 @@ def chunks(root: Path, size: tuple, spp: int, n_chunks: int) -> list:
     r1, rc = rmse(one), rmse(merged)
     diff = float(np.abs(merged - one).max() / np.abs(one).max())
     passes = f"{len(schedule)} passes of {sorted(set(schedule), reverse=True)}"
-    return [[f"one render, {spp} spp ({passes}), 2 threads", f"{r1:.5f}", "1.00", "—", f"{t_one:.1f}"],
-            [f"{n_chunks} chunks of its passes on 2 workers × 1 thread, merged", f"{rc:.5f}", f"{rc / r1:.2f}",
-             f"{diff:.1e}", f"{t_chunks:.1f}"]]
+    return [[f"one render, {spp} spp ({passes})", f"{r1:.6f}", "1.0000", "—"],
+            [f"{n_chunks} chunks of its passes on 2 workers, merged by the batch", f"{rc:.6f}", f"{rc / r1:.4f}",
+             f"{diff:.1e}"]]
 
 
 def main(argv=None) -> int:
@@ -195,8 +192,8 @@ def main(argv=None) -> int:
                   "N machines with one worker each give ≈ N× the frames per second of one.")
         if want("chunks"):
             print_table("spp chunks vs one render (RMSE / mean against a render of 4× the spp, another seed)",
-                        ["render", "relative RMSE", "RMSE ratio vs one render", "max |merged − one| / peak",
-                         "seconds"], chunks(root, (64, 36), 1024 * n_chunks, n_chunks))
+                        ["render", "relative RMSE", "RMSE ratio vs one render", "max |merged − one| / peak"],
+                        chunks(root, (64, 36), 1024 * n_chunks, n_chunks))
     return 0
 
 

@@ -196,9 +196,10 @@ def _chunk_ranges(scene, spp: int, chunks: int, name: str, where: str, jobs_file
         raise IblkitError(f"{where} ({name}): {e.message}", path=jobs_file, hint=e.hint) from None
     if chunks > len(schedule):
         cam = scene.spec["camera"]
+        shown = f"{schedule[:6]}{'…' if len(schedule) > 6 else ''}"
         raise IblkitError(f"{where} ({name}): chunks = {chunks}, but a {spp}-spp render of {cam['width']}×"
-                          f"{cam['height']} px is {len(schedule)} pass(es) {schedule[:6]}{'…' if len(schedule) > 6 else ''}"
-                          " (passes hold at least 2M samples); a chunk is a range of passes", path=jobs_file,
+                          f"{cam['height']} px is {len(schedule)} pass(es) {shown} (passes hold at least 2M "
+                          "samples); a chunk is a range of passes", path=jobs_file,
                           hint=f"chunks ≤ {len(schedule)}, or more spp: chunks pay off for renders of many passes")
     ranges = split_passes(schedule, chunks)
     return ranges, [sum(schedule[a:b]) for a, b in ranges]

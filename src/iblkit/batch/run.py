@@ -113,11 +113,11 @@ def run_batch(jobs_file, *, scheduler: str | None = None, workers: int | None = 
     """
     from distributed import Client, as_completed
 
-    from iblkit.batch.cluster import local_workers, start_local_cluster
+    from iblkit.batch.cluster import local_workers, parse_gpus, start_local_cluster
     t0 = time.time()
     tasks, opts = load_jobs(jobs_file)
     gpus = opts.get("gpus") if gpus is None else gpus
-    if (scheduler or client is not None) and gpus not in (None, "auto"):
+    if (scheduler or client is not None) and parse_gpus(gpus):
         raise IblkitError("gpus is for the local cluster: an existing cluster's workers pin their own devices",
                           path=scheduler, hint="start one worker per GPU with CUDA_VISIBLE_DEVICES set "
                                                "(docs/cli.md, GPU workers)")
