@@ -127,7 +127,7 @@ def run_batch(jobs_file, *, scheduler: str | None = None, workers: int | None = 
     for t in tasks:
         for p in t.outputs:
             p.parent.mkdir(parents=True, exist_ok=True)
-    own = None
+    own, own_client = None, False
     if not todo:
         result.seconds = time.time() - t0
         return result
@@ -136,13 +136,14 @@ def run_batch(jobs_file, *, scheduler: str | None = None, workers: int | None = 
             if scheduler:
                 try:
                     client = Client(scheduler, timeout="20s")
+                    own_client = True
                 except (OSError, TimeoutError) as e:
                     raise IblkitError(f"cannot reach the Dask scheduler: {e}", path=scheduler,
                                       hint="start one with `dask scheduler` (and `dask worker ADDRESS`)") from None
             else:
                 own = start_local_cluster(layout)
                 result.workers = layout
-                client = Client(own)
+                client, own_client = Client(own), True
         result.scheduler = client.scheduler.address
         futures, by_key = {}, {}
         for t in todo:
@@ -169,8 +170,9 @@ def run_batch(jobs_file, *, scheduler: str | None = None, workers: int | None = 
             if on_progress:
                 on_progress(done, len(futures))
     finally:
-        if own is not None:
+        if own_client:
             client.close()
+        if own is not None:
             own.close()
     _clean_temporaries(tasks, t0)
     result.seconds = time.time() - t0
