@@ -12,7 +12,7 @@ def register(sub) -> None:
                                    "sequences: a turntable or camera path over N frames, optionally split into "
                                    "spp chunks) on a Dask LocalCluster or an existing scheduler. Jobs whose "
                                    "outputs are newer than their inputs are skipped; failures are retried.",
-                       epilog="Slurm/PBS: start workers with dask-jobqueue (SLURMCluster(processes=1, cores=N)) "
+                       epilog="Slurm/PBS: start workers with dask-jobqueue (SLURMCluster(cores=1, processes=1, job_cpu=N)) "
                               "and pass --scheduler tcp://HOST:PORT. Format: see iblkit.batch.jobs and "
                               "docs/cli.md (Batches).")
     p.add_argument("jobs", type=Path, help="the jobs file (TOML)")

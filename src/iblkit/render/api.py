@@ -216,11 +216,7 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
         if a not in KNOWN_AOVS:
             from iblkit.validate import did_you_mean
             raise IblkitError(f"unknown AOV {a!r}", hint=did_you_mean(a, KNOWN_AOVS, listing="known"))
-    mi = mitsuba()
     r = sc.spec["render"]
-    mscene, integ, names = build_mitsuba_scene(sc, aovs)
-    base_scene._env_cache = sc._env_cache          # a Scene reused across renders loads its probe once
-    base_scene._env_mapping = sc._env_mapping
     budget = r["time_budget"]
     # spp: given, else 64; with a time budget it is a cap (default: run until the budget is spent)
     schedule = render_pass_schedule(sc)
@@ -228,6 +224,10 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     if passes is not None:
         first, last = _pass_range(passes, len(schedule), budget, sc)
         schedule = schedule[first:last]
+    mi = mitsuba()
+    mscene, integ, names = build_mitsuba_scene(sc, aovs)
+    base_scene._env_cache = sc._env_cache          # a Scene reused across renders loads its probe once
+    base_scene._env_mapping = sc._env_mapping
     acc, taken, k, seconds = _render_passes(mi, mscene, integ, schedule, r["seed"], budget, bar_total=(
         None if (budget is not None and r["spp"] is None) else sum(schedule)), first=first)
     image, res_aovs = _split_aovs((acc / taken).astype(np.float32), aovs, names)
