@@ -4,8 +4,9 @@ One worker per machine, one task at a time, with all the machine's threads
 (Mitsuba parallelises inside a render); on a machine with CUDA devices, one
 worker per device, pinned to it (:mod:`iblkit.batch.cluster`). For Slurm/PBS
 clusters start the workers with dask-jobqueue (``SLURMCluster(cores=1,
-processes=1, job_cpu=N)``: one task at a time on a whole node; ``cluster.scale(N)``) and pass its ``scheduler_address`` as
-``--scheduler`` (docs/cli.md).
+processes=1, job_cpu=N)``: one task at a time on a whole node;
+``cluster.scale(N)``) and pass its ``scheduler_address`` as ``--scheduler``
+(docs/cli.md).
 
 Resuming: a task whose outputs all exist and are newer than every input is
 skipped (a render chunk's merged output counts for its chunks). Every

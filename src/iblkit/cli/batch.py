@@ -10,21 +10,24 @@ def register(sub) -> None:
     p = sub.add_parser("batch", help="run a batch of jobs (commands, render sequences) on Dask",
                        description="Run the jobs of a TOML file (iblkit commands with their arguments; render "
                                    "sequences: a turntable or camera path over N frames, optionally split into "
-                                   "spp chunks) on a Dask LocalCluster or an existing scheduler. Jobs whose "
-                                   "outputs are newer than their inputs are skipped; failures are retried.",
-                       epilog="Slurm/PBS: start workers with dask-jobqueue (SLURMCluster(cores=1, processes=1, job_cpu=N)) "
-                              "and pass --scheduler tcp://HOST:PORT. Format: see iblkit.batch.jobs and "
-                              "docs/cli.md (Batches).")
+                                   "spp chunks) on a local Dask cluster (CPU workers, or one per GPU) or an "
+                                   "existing scheduler. Jobs whose outputs are newer than their inputs are "
+                                   "skipped; failures are retried.",
+                       epilog="Slurm/PBS: start workers with dask-jobqueue (SLURMCluster(cores=1, processes=1, "
+                              "job_cpu=N): one task at a time on a whole node) and pass --scheduler "
+                              "tcp://HOST:PORT. Format: see iblkit.batch.jobs and docs/cli.md (Batches).")
     p.add_argument("jobs", type=Path, help="the jobs file (TOML)")
-    p.add_argument("--scheduler", help="tcp://HOST:PORT of a running Dask scheduler (default: a LocalCluster)")
+    p.add_argument("--scheduler", help="tcp://HOST:PORT of a running Dask scheduler (default: a local cluster)")
     p.add_argument("--workers", type=_args.integer(1, 1024), default=None,
                    help="local CPU process workers (default 1: one per machine, renders use every core)")
     p.add_argument("--gpus", default=None, metavar="auto|none|0,1",
                    help="local GPU workers, one per CUDA device, each pinned to it (CUDA_VISIBLE_DEVICES) and on "
                         "Mitsuba's cuda variant: 'auto' (default, or the jobs file's gpus) uses every device "
                         "found, 'none' CPU workers, '0,1' those devices")
-    p.add_argument("--threads", type=_args.integer(1, 4096), default=None, help="Dr.Jit threads per render (default: all cores)")
-    p.add_argument("--retries", type=_args.integer(0, 100), default=None, help="retries per failed task (default: the file's, or 2)")
+    p.add_argument("--threads", type=_args.integer(1, 4096), default=None,
+                   help="Dr.Jit threads per render (default: all cores)")
+    p.add_argument("--retries", type=_args.integer(0, 100), default=None,
+                   help="retries per failed task (default: the file's, or 2)")
     add_output_flags(p)
     p.set_defaults(func=run)
 
