@@ -36,7 +36,8 @@ def toml_value(v):
     return repr(float(v)) if isinstance(v, float) else str(v)
 
 
-def write_toml(path: Path, shoot: Path, scene: dict, *, camera=None, ground=None, objects=None, extra=""):
+def write_toml(path: Path, shoot: Path, scene: dict, *, camera=None, ground=None, objects=None, extra="",
+               render_extra=""):
     cam = dict(scene["camera"]) if camera is None else camera
     cam = {**cam, "width": cam["width"] // F, "height": cam["height"] // F} if camera is None else cam
     lines = ['plate = "plate.exr"', 'sun = "sun.json"', "", "[camera]"]
@@ -48,7 +49,7 @@ def write_toml(path: Path, shoot: Path, scene: dict, *, camera=None, ground=None
         lines += ["[[objects]]", f"name = {toml_value(o['name'])}",
                   f"mesh = {toml_value(str(shoot / o['mesh']) if not Path(o['mesh']).is_absolute() else o['mesh'])}",
                   "[objects.material]"] + [f"{k} = {toml_value(v)}" for k, v in o["material"].items()] + [""]
-    lines += ["[render]", "max_depth = 6", "", "[composite]", "spp = 8", extra]
+    lines += ["[render]", "max_depth = 6", render_extra, "", "[composite]", "spp = 8", extra]
     path.write_text("\n".join(lines) + "\n")
     return path
 
