@@ -9,7 +9,8 @@ import pytest
 
 from _fixtures import truth_lighting
 
-F = 8  # 80×45: plumbing and error paths, not accuracy (test_sun_dev.py does that)
+F = 8  # 80×45: plumbing and error paths, not accuracy (test_sun_dev.py does that), so the mirror
+       # sphere's caustic pass takes 2^18 photons, not the default 2^22
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +38,7 @@ def toml_value(v):
 
 
 def write_toml(path: Path, shoot: Path, scene: dict, *, camera=None, ground=None, objects=None, extra="",
-               render_extra=""):
+               render_extra="caustic_photons = 262144"):
     cam = dict(scene["camera"]) if camera is None else camera
     cam = {**cam, "width": cam["width"] // F, "height": cam["height"] // F} if camera is None else cam
     lines = ['plate = "plate.exr"', 'sun = "sun.json"', "", "[camera]"]
@@ -222,7 +223,8 @@ def test_radiance_billboard_shows_the_plate(inputs):
            "vertices": [[-9, 0, -20], [9, 0, -20], [9, 9, -20], [-9, 9, -20]]}
     sd = {"plate": "plate.exr", "sun": "sun.json", "camera": cam, "ground_plane": scene["ground_plane"],
           "local_scene": [wall, far], "environment": {"file": "probe_nosun.exr", "mapping": "mirrorball"},
-          "objects": [{**o, "mesh": str(shoot / o["mesh"])} for o in scene["objects"]], "render": {"max_depth": 4}}
+          "objects": [{**o, "mesh": str(shoot / o["mesh"])} for o in scene["objects"]],
+          "render": {"max_depth": 4, "caustic_photons": 1 << 18}}
     r = composite_scene(scene_from_dict(sd, base=d), None, spp=16, mode="full")
     # billboard pixels: full coverage by the local scene but no albedo (radiance mode)
     bill = (r.local_coverage >= 1) & (r.coverage == 0) & (r.object_mask == 0)
@@ -242,7 +244,7 @@ def test_glass_sphere_primitive(inputs):
              "material": {"type": "glass", "ior": 1.5}}
     sd = {"plate": "plate.exr", "sun": "sun.json", "camera": cam, "ground_plane": scene["ground_plane"],
           "environment": {"file": "probe_nosun.exr", "mapping": "mirrorball"}, "objects": [glass],
-          "render": {"max_depth": 8}}
+          "render": {"max_depth": 8, "caustic_photons": 1 << 18}}
     r = composite_scene(scene_from_dict(sd, base=d), None, spp=32)
     m = r.object_mask > 0.99
     assert m.sum() > 20
@@ -268,3 +270,17 @@ def test_deterministic(inputs):
     f.write_text(f.read_text().replace("max_depth = 6", "max_depth = 6\nseed = 5"))
     c = composite_scene_file(f, None, spp=4, figure=False)
     assert not np.array_equal(a.composite, c.composite)
+
+
+def test_render_options_reach_the_composite_renders(inputs):
+    # every render option of the scene file reaches the composite's render scenes (the photon count
+    # used to be dropped: the composite always traced the default 2^22 photons)
+    from iblkit.composite.pipeline import load_composite_scene
+    from iblkit.composite.renders import RenderSettings, render_scene_dict
+    d, shoot, scene, _ = inputs
+    f = write_toml(d / "opts.toml", shoot, scene, render_extra='caustic_photons = 131072\ncaustics = "path"')
+    cs = load_composite_scene(f)
+    settings = RenderSettings(spp=4, seed=cs.seed, max_depth=cs.max_depth, caustics=cs.caustics,
+                              caustic_photons=cs.caustic_photons)
+    r = render_scene_dict(cs.camera, cs.lighting, [], [], settings)["render"]
+    assert r["caustic_photons"] == 131072 and r["caustics"] == "path" and r["max_depth"] == 6

@@ -110,7 +110,8 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
     plate = _checked_plate(cs)
     warns = (list(cs.camera_solve.warnings) if cs.camera_solve is not None else []) + list(cs.lighting.warnings)
     settings = RenderSettings(spp=int(spp), seed=cs.seed, max_depth=cs.max_depth, version=cs.version,
-                              caustics=cs.caustics, area_lights=tuple(cs.area_lights))
+                              caustics=cs.caustics, caustic_photons=cs.caustic_photons,
+                              area_lights=tuple(cs.area_lights))
 
     # 2. the local scene, texture-mapped from the plate
     meshes, sun_in_env = _local_scene(cs, warns)

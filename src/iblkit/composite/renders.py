@@ -37,6 +37,7 @@ class RenderSettings:
     max_depth: int = 10
     version: int = 1                  # the scene-file version the objects are written in
     caustics: str = "auto"
+    caustic_photons: int = 1 << 22    # render.caustic_photons (the scene model's default)
     area_lights: tuple = ()
 
 
@@ -161,7 +162,7 @@ def render_scene_dict(camera: Camera, lighting: Lighting, local_objects: list[di
     scene = {"version": int(settings.version), "camera": camera.to_dict(), **lighting.scene_entries(),
              "objects": list(local_objects) + list(objects),
              "render": {"max_depth": int(settings.max_depth), "spp": int(settings.spp), "seed": int(settings.seed),
-                        "caustics": settings.caustics}}
+                        "caustics": settings.caustics, "caustic_photons": int(settings.caustic_photons)}}
     if settings.area_lights:
         scene["area_lights"] = list(settings.area_lights)
     env = scene.get("environment") or {}

@@ -53,6 +53,7 @@ class CompositeScene:
     version: int = 1
     options: dict = field(default_factory=dict)
     caustics: str = "auto"
+    caustic_photons: int = 1 << 22
 
 
 def scene_from_dict(d: dict, *, base, plate_path=None, lighting: Lighting | None = None, points=None,
@@ -97,6 +98,7 @@ def scene_from_dict(d: dict, *, base, plate_path=None, lighting: Lighting | None
                           area_lights=_absolute_paths(raw.get("area_lights", []) or [], base)
                           + _positional_lights(spec, raw),
                           max_depth=r["max_depth"], seed=r["seed"], caustics=r["caustics"],
+                          caustic_photons=r["caustic_photons"],
                           plate_path=comp["plate"], camera_solve=solve, source=source,
                           version=spec["version"], options=comp["options"])
 
