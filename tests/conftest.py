@@ -38,3 +38,34 @@ def shared_data() -> Path:
 def require_data():
     """``require_data(path, what)`` → *path*; skips (fails under ``CI``) where it does not exist."""
     return _require
+
+
+@pytest.fixture(scope="session")
+def demo_run_base(tmp_path_factory):
+    """One small ``iblkit demo`` run (synthetic shoot in ``run/shoot``, 16 spp) with 8 median-cut lights
+    in ``run/lights``, made once per session: the report and export tests each take a copy
+    (:func:`demo_run_copy`) and add what they need. Returns (run folder, the demo's summary)."""
+    from iblkit.demo.pipeline import run_demo
+    from iblkit.demo.synthetic import make_local_scene, make_shoot
+    from iblkit.lights import export_lights, extract_lights, load_latlong
+    out = tmp_path_factory.mktemp("demo_base") / "run"
+    shoot = make_shoot(out / "shoot", probe_size=128, gray_size=64, seed=3)
+    make_local_scene(shoot, width=96, height=54, spp=16, seed=3)
+    summary = run_demo(out, shoot=shoot, spp=16, seed=3, say=lambda s: None)
+    pr = load_latlong(out / "probe_latlong.exr")
+    ex = extract_lights(pr.radiance, method="median-cut", count=8)
+    export_lights(out / "lights", ex.lights, source_image=out / "probe_latlong.exr")
+    return out, summary
+
+
+@pytest.fixture(scope="session")
+def demo_run_copy(demo_run_base, tmp_path_factory):
+    """``demo_run_copy(name)`` → a private copy of the shared demo run folder (and its summary)."""
+    import shutil
+
+    def copy(name: str):
+        src, summary = demo_run_base
+        dst = tmp_path_factory.mktemp(name) / "run"
+        shutil.copytree(src, dst)
+        return dst, summary
+    return copy

@@ -25,18 +25,11 @@ def area_lights():
 
 
 @pytest.fixture(scope="session")
-def run_dir(tmp_path_factory) -> Path:
-    from iblkit.demo.pipeline import run_demo
-    from iblkit.demo.synthetic import make_local_scene, make_shoot
+def run_dir(demo_run_copy) -> Path:
     from iblkit.lights import export_lights, extract_lights, load_latlong
-    root = tmp_path_factory.mktemp("export")
-    out = root / "run"
-    shoot = make_shoot(out / "shoot", probe_size=128, gray_size=64, seed=5)
-    make_local_scene(shoot, width=96, height=54, spp=16, seed=5)
-    run_demo(out, shoot=shoot, spp=16, seed=5, say=lambda s: None)
+    out, _ = demo_run_copy("export")
+    shoot = out / "shoot"
     pr = load_latlong(out / "probe_latlong.exr")
-    ex = extract_lights(pr.radiance, method="median-cut", count=8)
-    export_lights(out / "lights", ex.lights, source_image=out / "probe_latlong.exr")
     ex = extract_lights(pr.radiance, sources=True, relative_threshold=20.0)
     export_lights(out / "sources", ex.lights, source_image=out / "probe_latlong.exr", residual=ex.residual,
                   residual_in_json=ex.residual_in_json)

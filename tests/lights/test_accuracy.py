@@ -2,7 +2,8 @@
 
 The maps are 256×128 here (bench/lights.py runs the full-size maps and
 colour-hdri at N = 256 too); colour-hdri's variance minimisation runs on the
-same inputs at N = 16 and 64 (its pure-Python cut search is slow).
+same inputs at N = 16 on Grace (its pure-Python cut search is slow: bench/lights.py
+runs it at every N on both maps).
 """
 import os
 
@@ -22,8 +23,8 @@ def table(small_real_maps):
     except ImportError:  # pragma: no cover - colour-hdri is a bench dependency
         peer_rows = []
     else:
-        peer_rows = accuracy_table(small_real_maps, (16, 64), {"colour-hdri": colour_hdri_variance_minimization},
-                                   peer=False)
+        peer_rows = accuracy_table({"grace": small_real_maps["grace"]}, (16,),
+                                   {"colour-hdri": colour_hdri_variance_minimization}, peer=False)
     rows = rows + peer_rows
     rows.sort(key=lambda r: (r["map"], r["N"]))
     return rows

@@ -14,21 +14,10 @@ import pytest
 
 
 @pytest.fixture(scope="session")
-def demo_run(tmp_path_factory) -> Path:
-    from iblkit.demo.pipeline import run_demo
-    from iblkit.demo.synthetic import make_local_scene, make_shoot
-    from iblkit.lights import export_lights, extract_lights, load_latlong
-    root = tmp_path_factory.mktemp("report")
-    shoot = make_shoot(root / "shoot_in", probe_size=128, gray_size=64, seed=3)
-    make_local_scene(shoot, width=96, height=54, spp=16, seed=3)
-    out = root / "run"
-    summary = run_demo(out, shoot=shoot, spp=16, seed=3, say=lambda s: None)
-    pr = load_latlong(out / "probe_latlong.exr")
-    ex = extract_lights(pr.radiance, method="median-cut", count=8)
-    export_lights(out / "lights", ex.lights, source_image=out / "probe_latlong.exr")
+def demo_run(demo_run_copy) -> Path:
+    out, _ = demo_run_copy("report")
     from iblkit.report import write_report
     write_report(out)  # again, now with the lights
-    out.joinpath("summary.txt").write_text(summary["report"])
     return out
 
 

@@ -53,8 +53,10 @@ def test_discover_finds_each_stage(demo_run):
     assert f.sun == (demo_run / "sun").resolve() and f.composite == (demo_run / "composite").resolve()
 
 
-def test_demo_prints_its_report(demo_run):
-    assert (demo_run / "summary.txt").read_text() == str(demo_run / "report.html")
+def test_demo_prints_its_report(demo_run_base):
+    run, summary = demo_run_base
+    assert summary["report"] == str(run / "report.html")
+    assert (run / "report.html").stat().st_size > 10_000
 
 
 def test_cli_report(demo_run, tmp_path, capsys):
