@@ -58,3 +58,14 @@ def test_shoot_camera_from_points(shoot, tmp_path):
     assert cs.reprojection_rms_px < 1.0
     assert abs(cs.camera.vfov_deg - 40.0) < 0.5
     assert "camera_solve" in r.summary()
+
+
+def test_truth_files_read_both_layouts(shared_data):
+    # sun shoots: truth_composite.exr + object_mask.exr; scene-only shoots: truth.exr + mask_<object>.exr
+    from iblkit.composite.scene import truth_files
+    sun = truth_files(shared_data / "synthetic" / "sun-dev")
+    assert sun["layout"] == "sun" and sun["composite"].endswith("truth_composite.exr") and "object_mask" in sun
+    ilf = truth_files(shared_data / "synthetic" / "ilf-dev", ["sphere_white", "suzanne", "nothing"])
+    assert ilf["layout"] == "scene-only" and ilf["composite"].endswith("truth.exr")
+    assert ilf["composite_nocaustics"].endswith("truth_nocaustics.exr")
+    assert sorted(ilf["object_masks"]) == ["sphere_white", "suzanne"]

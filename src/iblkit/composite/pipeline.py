@@ -278,7 +278,7 @@ def _stats(cs, comp, plate, R0, cover, albedo, object_mask, relnoise, timings, n
     stats["fireflies_suppressed"] = n_fire
     if sun_in_env is not None:
         stats["sun_flux_in_environment"] = sun_in_env   # ≈ 0 for a probe without the sun
-    if cs.truth and "truth_composite.exr" in os.path.basename(cs.truth["composite"]):
+    if cs.truth.get("layout") == "sun":            # the sun shoots' truth metrics (docs: shared/data)
         from iblkit.composite.metrics import truth_metrics
         stats["truth"] = truth_metrics(comp, albedo, cover, plate, cs.truth, relnoise=relnoise)
     return stats

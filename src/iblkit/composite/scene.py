@@ -196,7 +196,7 @@ def truth_files(folder, object_names=()) -> dict:
 
     Both layouts: sun shoots (``truth_composite.exr``, ``object_mask.exr``, ``ground_albedo.exr``,
     ``truth_composite_relnoise.exr``) and scene-only shoots (``truth.exr``,
-    ``truth_nocaustics.exr``, ``mask_<object>.exr``, ``truth.json``).
+    ``truth_nocaustics.exr``, ``mask_<object>.exr``, ``truth.json``); ``layout`` says which.
     """
     folder = Path(folder)
     t = {}
@@ -206,6 +206,8 @@ def truth_files(folder, object_names=()) -> dict:
                       ("relnoise", "truth_composite_relnoise.exr"), ("truth_json", "truth.json")):
         if key not in t and (folder / name).is_file():
             t[key] = str(folder / name)
+    # the sun shoots' truth is a composite with its own noise map; a scene-only shoot's is a render
+    t["layout"] = "sun" if (folder / "truth_composite.exr").is_file() else "scene-only"
     masks = {n: str(folder / f"mask_{n}.exr") for n in object_names if n and (folder / f"mask_{n}.exr").is_file()}
     if masks:
         t["object_masks"] = masks
