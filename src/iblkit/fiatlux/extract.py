@@ -7,7 +7,7 @@ probe; per probe its regions; the bake's report: atlas resolution, unseen
 cells, how well overlapping probes agree) and ``proxy_unseen.obj`` (the
 unseen proxy points, a point cloud), and with a proxy ``proxy_coverage.exr`` /
 ``proxy_radiance.exr`` (which probe each proxy cell came from, seen from the
-mean probe position: :mod:`iblkit.fiatlux.coverage`). Everything is computed before anything is
+mean probe position: :mod:`iblkit.fiatlux.proxy_panorama`). Everything is computed before anything is
 written, so bad input leaves no output.
 """
 from __future__ import annotations
@@ -70,7 +70,7 @@ def scene_sources(scene_path, *, regions=None, illum: bool = True, **threshold):
         bake = bake_probes(env, proxy, images=images, source=sp)
     cov = None
     if bake is not None:
-        from iblkit.fiatlux.coverage import coverage_latlong
+        from iblkit.fiatlux.proxy_panorama import coverage_latlong
         cov = coverage_latlong(bake, proxy)
     report = {"scene": str(sp.resolve()), "sources": rep,
               "bake": None if bake is None else {k: v for k, v in bake.report.items()},
@@ -104,7 +104,7 @@ def write_scene_sources(scene_path, out_dir, **kw) -> dict:
     maps = report.pop("coverage_maps")
     files = {}
     if maps is not None:
-        # which probe each proxy cell came from, as a panorama (iblkit.fiatlux.coverage)
+        # which probe each proxy cell came from, as a panorama (iblkit.fiatlux.proxy_panorama)
         from iblkit.io import write_image
         files["coverage"] = str(write_image(out / "proxy_coverage.exr", maps["coverage"]))
         files["radiance"] = str(write_image(out / "proxy_radiance.exr", maps["radiance"]))
