@@ -81,12 +81,12 @@ def run(args) -> int:
     if getattr(args, "caustics", None):
         scene.spec["render"]["caustics"] = args.caustics
     denoise = getattr(args, "denoise", False)
+    from iblkit.render.denoise import GUIDE_AOVS, denoise_render
     res = render(scene, spp=args.spp, seed=args.seed, time_budget=args.time, max_depth=args.max_depth,
-                 aovs=tuple(dict.fromkeys(aovs + (("albedo", "normal") if denoise else ()))))
+                 aovs=tuple(dict.fromkeys(aovs + (GUIDE_AOVS if denoise else ()))))
     if denoise:
-        from iblkit.render.denoise import denoise_oidn
-        res.image = denoise_oidn(res.image, res.aovs["albedo"], res.aovs["normal"])
-        added = {"albedo", "normal"} - set(aovs)          # guides asked for the denoiser only
+        res.image = denoise_render(res.image, res.aovs)
+        added = set(GUIDE_AOVS) - set(aovs)          # guides asked for the denoiser only
         res.aovs = {k: v for k, v in res.aovs.items() if k not in added}
     with atomic_output_set():
         written = write_render(res, out, preview=args.preview, aovs=bool(aovs))

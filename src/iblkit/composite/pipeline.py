@@ -135,7 +135,8 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
     rho_tex = np.where(cover[..., None] > 0, np.maximum(albedo, 0.0), 0.0).astype(np.float32)
     local_objs = local_scene_objects(meshes, rho_tex, plate)
     t = time.perf_counter()
-    aovs = ("mask", "albedo", "normal") if denoise else ("mask",)
+    from iblkit.render.denoise import GUIDE_AOVS
+    aovs = ("mask",) + GUIDE_AOVS if denoise else ("mask",)
     without = render_local_scene(cs.camera, cs.lighting, local_objs, [], settings, aovs=aovs)
     timings["render_without_s"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -233,9 +234,9 @@ def _caustic_pass_on(cs: CompositeScene) -> bool:
 def _denoised(mode, plate, with_, without, R1, R0, object_mask, local_cov, comp):
     """The composite from OIDN-denoised renders, only where the objects change the render: elsewhere
     (:func:`render_difference` = 0, no coverage) the composite stays the plate, exactly as without."""
-    from iblkit.render.denoise import denoise_oidn
-    D1 = denoise_oidn(np.maximum(R1, 0.0), with_.aovs["albedo"], with_.aovs["normal"])
-    D0 = denoise_oidn(np.maximum(R0, 0.0), without.aovs["albedo"], without.aovs["normal"])
+    from iblkit.render.denoise import denoise_render
+    D1 = denoise_render(np.maximum(R1, 0.0), with_.aovs)
+    D0 = denoise_render(np.maximum(R0, 0.0), without.aovs)
     from iblkit.composite.differential import render_difference
     affected = (render_difference(R1, R0) != 0).any(-1) | (object_mask > 0)
     dn, _ = _composite(mode, plate, with_, without, D1, D0, object_mask, local_cov)

@@ -12,7 +12,7 @@ from iblkit.errors import IblkitError
 from iblkit.render.schema import read_scene_file, validate_scene
 
 DEFAULT_AOVS = ("albedo", "normal", "depth", "mask")
-KNOWN_AOVS = ("albedo", "normal", "depth", "mask")
+KNOWN_AOVS = ("albedo", "normal", "depth", "mask", "denoise_albedo", "denoise_normal", "denoise_weight")
 DEFAULT_SPP = 64
 MAX_BUDGET_SPP = 1 << 20
 
@@ -192,7 +192,9 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
     time_budget : seconds; passes (:func:`pass_schedule`) run while the next one fits at the
         last pass's rate, then one shorter power-of-two pass takes what is left (at least one
         pass). The N samples taken equal the fixed-spp run of N (same seed, same image).
-    aovs : any of "albedo", "normal", "depth", "mask" (first camera hit; mask = coverage).
+    aovs : any of "albedo", "normal", "depth", "mask" (first camera hit; mask = coverage), and
+        "denoise_albedo", "denoise_normal", "denoise_weight" (the denoiser's guides, through
+        mirrors and glass; render.denoise).
     max_depth : overrides ``render.max_depth`` (Mitsuba convention, 2 = direct only).
     crop : (row0, col0, height, width): render only this window of the frame (the pixels the
         full frame has there, up to noise: the random numbers differ).
@@ -275,6 +277,13 @@ def _split_aovs(out: np.ndarray, aovs: tuple, names: list) -> tuple[np.ndarray, 
         ln = np.linalg.norm(nrm, axis=-1, keepdims=True)
         res_aovs["normal"] = np.where(ln > 0, nrm / np.maximum(ln, 1e-12), 0).astype(np.float32)
         c += 3
+    for g in ("denoise_albedo", "denoise_normal"):      # the denoiser's guides (render.denoise)
+        if g in aovs:
+            res_aovs[g] = np.ascontiguousarray(out[..., c:c + 3])
+            c += 3
+    if "denoise_weight" in aovs:
+        res_aovs["denoise_weight"] = np.ascontiguousarray(out[..., c])
+        c += 1
     if "depth" in aovs:
         res_aovs["depth"] = out[..., c]
         c += 1

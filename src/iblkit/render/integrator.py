@@ -324,12 +324,60 @@ def _make_class(mi_module):
             if "normal" in names:
                 n = dr.select(valid, si.sh_frame.n, 0.0)
                 out += [n.x, n.y, n.z]
+            if "denoise_albedo" in names or "denoise_normal" in names or "denoise_weight" in names:
+                g_alb, g_nrm, g_w = self._denoise_guides(scene, si, ray, valid)
+                if "denoise_albedo" in names:
+                    out += [g_alb.x, g_alb.y, g_alb.z]
+                if "denoise_normal" in names:
+                    out += [g_nrm.x, g_nrm.y, g_nrm.z]
+                if "denoise_weight" in names:
+                    out += [g_w]
             if "depth" in names:
                 out += [dr.select(valid, si.t, 0.0)]
             if "mask" in names:
                 for _, sh in self.cfg.mask_shapes:
                     out += [dr.select(valid & (si.shape == mi.ShapePtr(sh)), 1.0, 0.0)]
             return out
+
+        def _denoise_guides(self, scene, si, ray, valid, max_chain=4):
+            """OIDN's guides (its documentation: the albedo and normal of the first surface that is not
+            a perfect mirror or glass, the albedo times the chain's specular weight): camera rays
+            follow delta lobes (one deterministic sample each: the likelier lobe of a dielectric)
+            to the first other surface, or out of the scene, where the guide albedo is the light
+            seen there clipped to [0, 1] and the normal 0. Without this a mirror sphere's guides
+            are flat and the denoiser blurs the reflected picture. The third value is 1 where the
+            first hit is neither (where render.denoise takes the denoised value)."""
+            ctx = mi.BSDFContext()
+            w = mi.Spectrum(1.0)
+            alb = mi.Spectrum(0.0)
+            nrm = mi.Vector3f(0.0)
+            act = mi.Bool(valid)
+            weight = mi.Float(0.0)
+            for k in range(max_chain + 1):
+                bsdf = si.bsdf(ray)
+                delta = act & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Delta) & \
+                    ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+                if k == 0:
+                    weight = dr.select(act & ~delta, 1.0, 0.0)
+                stop = act & ~delta if k < max_chain else act
+                alb = dr.select(stop, w * bsdf.eval_diffuse_reflectance(si, stop), alb)
+                nrm = dr.select(stop, si.sh_frame.n, nrm)
+                if k == max_chain:
+                    break
+                bs, bw = bsdf.sample(ctx, si, 0.5, mi.Point2f(0.5, 0.5), delta)
+                w = dr.select(delta, w * bw, w)
+                ray = si.spawn_ray(si.to_world(bs.wo))
+                si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=False, active=delta)
+                out_ = delta & ~si.is_valid()
+                Le = mi.Spectrum(0.0)
+                env = scene.environment()
+                if env is not None:
+                    Le += env.eval(si, out_)          # a miss: si.wi = −ray.d
+                for lk in self.cfg.lookups:
+                    Le += lk.eval(ray.o, ray.d, mi.Bool(False), out_)
+                alb = dr.select(out_, w * dr.clip(Le, 0.0, 1.0), alb)
+                act = delta & si.is_valid()
+            return dr.clip(alb, 0.0, 1.0), nrm, weight
 
     return IblPathIntegrator
 
@@ -340,6 +388,12 @@ def _aov_channel_names(cfg: IntegratorConfig) -> list[str]:
         names += ["albedo.R", "albedo.G", "albedo.B"]
     if "normal" in cfg.aovs:
         names += ["normal.X", "normal.Y", "normal.Z"]
+    if "denoise_albedo" in cfg.aovs:
+        names += ["denoise_albedo.R", "denoise_albedo.G", "denoise_albedo.B"]
+    if "denoise_normal" in cfg.aovs:
+        names += ["denoise_normal.X", "denoise_normal.Y", "denoise_normal.Z"]
+    if "denoise_weight" in cfg.aovs:
+        names += ["denoise_weight.W"]
     if "depth" in cfg.aovs:
         names += ["depth.T"]
     if "mask" in cfg.aovs:
