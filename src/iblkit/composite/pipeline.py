@@ -232,14 +232,15 @@ def _caustic_pass_on(cs: CompositeScene) -> bool:
 
 
 def _denoised(mode, plate, with_, without, R1, R0, object_mask, local_cov, comp):
-    """The composite from OIDN-denoised renders, only where the objects change the render: elsewhere
-    (:func:`render_difference` = 0, no coverage) the composite stays the plate, exactly as without."""
+    """The composite denoised by OIDN (render.denoise) with the with-objects render's guides, taken
+    only where the objects change the render: elsewhere (:func:`render_difference` = 0, no
+    coverage) the composite stays the plate, exactly as without. The composite itself is denoised,
+    not the two renders apart: they share their random numbers, so their difference is far less
+    noisy than either, and two denoised renders would not keep that."""
     from iblkit.render.denoise import denoise_render
-    D1 = denoise_render(np.maximum(R1, 0.0), with_.aovs)
-    D0 = denoise_render(np.maximum(R0, 0.0), without.aovs)
     from iblkit.composite.differential import render_difference
     affected = (render_difference(R1, R0) != 0).any(-1) | (object_mask > 0)
-    dn, _ = _composite(mode, plate, with_, without, D1, D0, object_mask, local_cov)
+    dn = denoise_render(np.maximum(comp, 0.0), with_.aovs)
     return np.where(affected[..., None], dn, comp).astype(np.float32)
 
 
