@@ -16,10 +16,14 @@
    4×4 blocks whose Cycles block σ (cycles_render_sigma.exr) ≤ 5 % of the value: none off by
    more than 25 %; our median per-pixel noise (|A − B|/√2 over the mean) inside
    sun_caustic_mask.png < 10 %. ``--xcheck-spp`` lowers the count for a quick look.
-3. Denoising: render-xcheck at 64 spp, RMSE against Cycles' 4096-spp render with and without
-   OIDN (target ≥ 4× lower).
+   The blocks that are off are listed with what the independent numpy tracer puts there
+   (:func:`xcheck_off_blocks`): the sun caustic Cycles' 4096 spp do not hold.
+3. The extra time a composite takes with the caustic pass (sun-dev, glass-dev; auto vs off).
+4. glass-dev (bench/shoots/glass-dev): its test's numbers at more samples.
+Denoising is measured by bench/denoise.py.
 
-Run: ``python bench/caustics.py [--xcheck-spp 512] [--skip-xcheck] [--budget 300]``.
+Run: ``python bench/caustics.py [--xcheck-spp 512] [--skip-xcheck] [--budget 300] [--skip-rmse]
+[--skip-composite-time] [--skip-glass-dev]``.
 """
 from __future__ import annotations
 
@@ -136,6 +140,8 @@ def xcheck(spp: int, modes=("photon", "path")):
             rel = np.abs(luminance(block_means(img)) / np.maximum(cb, 1e-6) - 1)
             worst.append((int((rel[keep] > 0.25).sum()), int((rel[keep & in_mask] > 0.25).sum()),
                           float(rel[keep].max())))
+        if mode == "photon":
+            photon_img = (a + b) / 2
         ya, yb = luminance(a), luminance(b)
         noise = np.abs(ya - yb) / math.sqrt(2) / np.maximum((ya + yb) / 2, 1e-6)
         rows.append([mode, f"{dt:.0f}", f"{int(keep.sum())}/{keep.size}",
@@ -146,34 +152,129 @@ def xcheck(spp: int, modes=("photon", "path")):
                 "(bars: 0 blocks off > 25 % where Cycles' block σ ≤ 5 %; median noise in mask < 10 %)",
                 ["caustics", "s / render", "blocks kept", "off > 25 % (seed 1, 2)", "of them in mask",
                  "worst kept block", "median noise in mask", "mask sum ours/Cycles"], rows)
+    if "photon" in modes:
+        xcheck_off_blocks(photon_img)
 
 
-def denoise_xcheck(spp: int = 64):
-    """RMSE against Cycles' 4096-spp render, with and without OIDN (``--denoise``)."""
+def _xcheck_caustic_radiance(sc, alb, H=270, W=480, S=4):
+    """The numpy tracer's sun caustics of render-xcheck's mirror and glass spheres on the ground, as
+    the radiance ρ E / π a pixel sees (footprint mean of S×S rays), and the map itself (1 cm bins)."""
+    sun = sc.spec["suns"][0]
+    E = np.asarray(sun["radiance"]) * 2 * math.pi * sun["one_minus_cos"]
+    ext, bins = 2.0, 400
+    emap = np.zeros((bins, bins))
+    for k, (c, mat) in enumerate([((-0.15, 0.3, -0.6), ("mirror", 0.9)), ((0.75, 0.3, 0.2), ("glass", 1.5))]):
+        e, _, _ = sphere_caustic([0, 0.3, 0], 0.3, mat, sun["direction"], math.radians(0.265), 1.0, extent=ext,
+                                 bins=bins, n_rays=4_000_000, seed=21 + k)
+        emap += np.roll(np.roll(e, int(round(c[2] / 0.01)), axis=0), int(round(c[0] / 0.01)), axis=1)
+
+    def on_ground(P, ok):
+        ix, iz = np.floor((P[..., 0] + ext) / 0.01).astype(int), np.floor((P[..., 2] + ext) / 0.01).astype(int)
+        ok = ok & (ix >= 0) & (ix < bins) & (iz >= 0) & (iz < bins)
+        tc = np.clip(np.floor((P[..., 0] + 4) * 64).astype(int), 0, 511)
+        tr = np.clip(np.floor((P[..., 2] + 4) * 64).astype(int), 0, 511)
+        e = np.where(ok, emap[np.clip(iz, 0, bins - 1), np.clip(ix, 0, bins - 1)], 0.0)
+        return alb[tr, tc] * e[..., None] * E / math.pi
+
+    pos = np.array([0.0, 1.3, 4.2])
+    f = np.array([0.0, 0.35, 0.0]) - pos
+    f /= np.linalg.norm(f)
+    r = np.cross(f, [0.0, 1.0, 0.0])
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    t = math.tan(math.radians(20.0))
+    direct, mirrored = np.zeros((H, W, 3)), np.zeros((H, W, 3))
+    cm = np.array([-0.15, 0.3, -0.6])
+    for k in range(S * S):
+        cols, rows = np.meshgrid(np.arange(W) + (k % S + 0.5) / S, np.arange(H) + (k // S + 0.5) / S)
+        d = f + ((2 * cols / W - 1) * t * W / H)[..., None] * r + ((1 - 2 * rows / H) * t)[..., None] * u
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        down = d[..., 1] < 0
+        direct += on_ground(pos + d * (-pos[1] / np.where(down, d[..., 1], -1.0))[..., None], down) / (S * S)
+        # seen in the mirror sphere (0.9): reflect at the sphere, then to the ground
+        oc = pos - cm
+        b = d @ oc
+        disc = b * b - (oc @ oc - 0.09)
+        hit = disc > 0
+        p = pos + d * (-b - np.sqrt(np.maximum(disc, 0.0)))[..., None]
+        n = (p - cm) / 0.3
+        d2 = d - 2 * (d * n).sum(-1, keepdims=True) * n
+        dn = hit & (d2[..., 1] < 0)
+        mirrored += 0.9 * on_ground(p + d2 * (-p[..., 1] / np.where(dn, d2[..., 1], -1.0))[..., None], dn) / (S * S)
+    return direct, mirrored
+
+
+def xcheck_off_blocks(img):
+    """The blocks off by > 25 % (Cycles' block σ ≤ 5 %) in *img* (ours, 512 spp), against what the
+    independent numpy tracer puts there and what Cycles holds of it (sun_only − sun_only_nocaustics)."""
     from iblkit.io import read_image
     from iblkit.render import load_scene, render
-    from iblkit.render.denoise import denoise_oidn
-    from iblkit.render.xcheck import luminance
+    from iblkit.render.xcheck import block_means, luminance
     sc = load_scene(XCHECK / "scene.json")
     ref = read_image(XCHECK / "cycles_render.exr").astype(np.float64)
+    sig = read_image(XCHECK / "cycles_render_sigma.exr").astype(np.float64)
+    cyc_caustic = (read_image(XCHECK / "cycles_sun_only.exr").astype(np.float64)
+                   - read_image(XCHECK / "cycles_sun_only_nocaustics.exr").astype(np.float64))
     mask = read_image(XCHECK / "sun_caustic_mask.png", channels=1)[..., 0] > 0.5
-    res = render(sc, spp=spp, seed=1, aovs=("albedo", "normal"))
-    t = time.perf_counter()
-    den = denoise_oidn(res.image, res.aovs["albedo"], res.aovs["normal"]).astype(np.float64)
-    dt = time.perf_counter() - t
+    res = render(sc, spp=4, seed=0, aovs=("mask",))
+    idx, names = res.aovs["index"], res.object_names
+    alb = read_image(XCHECK / "ground_albedo.png").astype(np.float64)
+    direct, mirrored = _xcheck_caustic_radiance(sc, alb)
+    ground, mirror = idx == names.index("ground"), idx == names.index("sphere_mirror")
+    numpy_caustic = np.where(ground[..., None], direct, 0.0) + np.where(mirror[..., None], mirrored, 0.0)
+    cb = luminance(block_means(ref))
+    keep = np.sqrt(block_means(luminance(sig) ** 2) / 16) <= 0.05 * np.maximum(cb, 1e-6)
+    off = keep & (np.abs(luminance(block_means(img)) / np.maximum(cb, 1e-6) - 1) > 0.25)
     rows = []
-    yr = luminance(ref)
-    glint = yr > np.quantile(yr, 0.999)          # the sun disk seen in the mirror/glass: a few huge pixels
-    for name, img in (("render", res.image.astype(np.float64)), ("render --denoise", den)):
-        d = luminance(img) - yr
-        keep = ~mask & ~glint
-        rows.append([name, f"{np.sqrt(np.mean(d[keep] ** 2)) / yr[keep].mean():.4f}",
-                     f"{np.sqrt(np.mean(d[~glint] ** 2)) / yr[~glint].mean():.4f}"])
-    ratio = float(rows[0][1]) / float(rows[1][1])
-    rows.append(["ratio (target ≥ 4)", f"{ratio:.2f}", f"{float(rows[0][2]) / float(rows[1][2]):.2f}"])
-    print_table(f"OIDN on render-xcheck at {spp} spp vs Cycles 4096 spp (luminance RMSE / mean; denoise {dt:.1f} s)",
-                ["image", "outside caustic mask", "whole frame"], rows)
-    print("(both without the 0.1 % brightest Cycles pixels: the sun disk in the mirror and glass spheres)")
+    for i, j in zip(*np.nonzero(off)):
+        sl = (slice(4 * i, 4 * i + 4), slice(4 * j, 4 * j + 4))
+        o, c = luminance(img[sl]).mean(), luminance(ref[sl]).mean()
+        what = names[np.bincount(idx[sl].ravel() + 1).argmax() - 1] if (idx[sl] >= 0).any() else "sky"
+        rows.append([f"({4 * i}, {4 * j})", what, f"{mask[sl].mean():.2f}", f"{o:.3f}", f"{c:.3f}", f"{o - c:.3f}",
+                     f"{luminance(numpy_caustic[sl]).mean():.3f}", f"{luminance(cyc_caustic[sl]).mean():.3f}"])
+    print_table("render-xcheck blocks off by > 25 % (Cycles' block σ ≤ 5 %): the light we add is the sun caustic "
+                "the numpy tracer predicts, which Cycles' render lacks (luminance, block means)",
+                ["block (row, col)", "first hit", "in mask", "ours", "Cycles", "ours − Cycles",
+                 "numpy caustic", "Cycles' caustic (sun_only − nocaustics)"], rows)
+
+
+def composite_time(spp: int = 64):
+    """Extra time a composite takes with the caustic pass: sun-dev (its mirror sphere) at 1/2 size and
+    glass-dev, ``caustics`` auto (photon pass) vs off, the same spp (a warm-up run compiles first)."""
+    sys.path.insert(0, str(_HERE.parent / "tests" / "composite"))
+    from _fixtures import downsampled_scene, truth_lighting
+    from iblkit.composite import composite_scene
+    rows = []
+    for name, shoot, f in (("sun-dev 320×180", XCHECK.parent / "sun-dev", 2),
+                           ("glass-dev 320×180", _HERE / "shoots" / "glass-dev", 1)):
+        lighting = truth_lighting(shoot)
+        secs = {}
+        for mode in ("off", "auto", "off", "auto"):          # the first pair warms the kernels up
+            cs = downsampled_scene(shoot, f, lighting)
+            cs.caustics = mode
+            t = time.perf_counter()
+            composite_scene(cs, None, spp=spp, figure=False)
+            secs[mode] = time.perf_counter() - t
+        rows.append([name, f"{secs['off']:.1f}", f"{secs['auto']:.1f}", f"{secs['auto'] - secs['off']:+.1f}",
+                     f"{secs['auto'] / secs['off']:.2f}×"])
+    print_table(f"Composite time with the caustic pass (auto) vs without (off), {spp} spp",
+                ["shoot", "off (s)", "auto (s)", "extra (s)", "ratio"], rows)
+
+
+def glass_dev(spp: int):
+    """glass-dev's numbers (tests/composite/test_glass_dev.py's checks) at *spp*: the test's own
+    code, run with more samples, its printed lines shown."""
+    import os
+    import subprocess
+    env = dict(os.environ, IBLKIT_GLASS_DEV_SPP=str(spp))
+    env["PYTHONPATH"] = os.pathsep.join([str(_HERE.parent / "src"), env.get("PYTHONPATH", "")])
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
+                        str(_HERE.parent / "tests" / "composite" / "test_glass_dev.py")],
+                       capture_output=True, text=True, env=env, check=False)
+    print(f"## glass-dev at {spp} spp (tests/composite/test_glass_dev.py)")
+    for line in r.stdout.splitlines():
+        if line.startswith("glass-dev") or "passed" in line or "failed" in line:
+            print(line)
 
 
 def main(argv=None):
@@ -183,14 +284,18 @@ def main(argv=None):
     ap.add_argument("--budget", type=float, default=300.0, help="seconds path tracing alone may take")
     ap.add_argument("--xcheck-modes", default="photon,path", help="caustics modes rendered on render-xcheck")
     ap.add_argument("--skip-rmse", action="store_true")
-    ap.add_argument("--skip-denoise", action="store_true")
+    ap.add_argument("--skip-composite-time", action="store_true")
+    ap.add_argument("--skip-glass-dev", action="store_true")
+    ap.add_argument("--glass-dev-spp", type=int, default=256)
     a = ap.parse_args(argv)
     if not a.skip_rmse:
         time_to_rmse(a.budget)
     if not a.skip_xcheck:
         xcheck(a.xcheck_spp, tuple(a.xcheck_modes.split(",")))
-    if not a.skip_denoise:
-        denoise_xcheck()
+    if not a.skip_composite_time:
+        composite_time()
+    if not a.skip_glass_dev:
+        glass_dev(a.glass_dev_spp)
 
 
 if __name__ == "__main__":
