@@ -95,7 +95,9 @@ def xcheck(ref_spp: int):
                 f"(denoise {dt:.1f} s)", head, _rows([("render", x), ("render --denoise", den)], *refs, regions))
     cyc = read_image(DATA / "render-xcheck" / "cycles_render.exr").astype(np.float64)
     R = (refs[0] + refs[1]) / 2
-    print(f"(our reference vs Cycles' 4096 spp: relative RMSE {np.sqrt(np.mean((R - cyc) ** 2)) / cyc.mean():.3f}, "
+    gl = ~glints(*refs)
+    print(f"(our reference vs Cycles' 4096 spp, glints out: relative RMSE "
+          f"{np.sqrt(np.mean(((R - cyc) ** 2)[gl])) / cyc[gl].mean():.3f}, "
           f"{np.mean(w >= 1.0):.1%} of the pixels have a non-specular first hit)")
 
 
