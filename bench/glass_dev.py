@@ -406,7 +406,9 @@ def package(work: Path, out: Path, texture: Path, env: Path, spp: int):
                              "world_rotation_deg": 0.0,
                              "ground": {"half_size": GROUND_HALF, "texture": Path(texture).name,
                                         "texture_sha256": _sha256(texture), "tile_m": TILE,
-                                        "mapping": "texel column = floor((x mod 8 + 4 mod 8)*64) ... see README"}},
+                                        "mapping": "texel column = floor(((x + 4) mod 8) * 64), PNG row from the top = "
+                                                   "floor(((z + 4) mod 8) * 64), nearest texel (Closest), "
+                                                   "albedo = value / 255 (linear)"}},
              "sensor": SENSOR, "render": {"engine": f"Cycles CPU (bpy {cyc.get('blender')})", "pixel_filter": "box, 1 px",
                                           "max_bounces": 8, "caustics": True, "denoise": False,
                                           "adaptive_sampling": False, "composite_spp": 2 * spp,
