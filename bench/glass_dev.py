@@ -249,7 +249,6 @@ def _backdrop(bpy):
 
 def cycles_stage(work: Path, texture: Path, env: Path, spp: int):
     import bpy
-    from render_cycles import w_to_blender  # noqa: F401  (the bench folder is importable)
     work.mkdir(parents=True, exist_ok=True)
     log = {"blender": bpy.app.version_string}
 
