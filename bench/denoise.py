@@ -120,11 +120,13 @@ def composite(ref_spp: int):
     den, t1 = run(SPP, 1, denoise=True)
     affected = (render_difference(plain.render_with, plain.render_without) != 0).any(-1) | (plain.object_mask > 0)
     sel = np.repeat(affected[..., None], 3, axis=-1) & ~glints(*refs)
+    obj = np.repeat((plain.object_mask > 0)[..., None], 3, axis=-1)
+    regions = [("affected", sel), ("ground", sel & ~obj), ("objects", sel & obj)]
     rows = _rows([("composite", plain.composite.astype(np.float64)),
-                  ("composite --denoise", den.composite.astype(np.float64))], *refs, [("affected", sel)])
+                  ("composite --denoise", den.composite.astype(np.float64))], *refs, regions)
     print_table(f"sun-dev composite 160×90 at {SPP} spp vs iblkit 2 × {ref_spp} spp, over the {int(affected.sum())} "
                 f"pixels the objects affect: relative RMSE (times: {t0:.0f} s, with --denoise {t1:.0f} s)",
-                ["image", "RMSE", "vs (A+B)/2"], rows)
+                ["image"] + [f"{r} {k}" for r, _ in regions for k in ("RMSE", "vs (A+B)/2")], rows)
     none = (render_difference(den.render_with, den.render_without) == 0).all(-1) & (den.object_mask <= 0)
     same = np.array_equal(den.composite[none], den.plate[none])
     print(f"plate reproduced bit for bit where the objects have no effect (denoised run): {same} "

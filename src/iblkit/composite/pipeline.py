@@ -101,8 +101,8 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         than 3×, take the dimmer half (:func:`firefly_free`: biased, it removes caustics found
         by rare paths). Default (None): only when the render has no caustic pass (render.caustics
         resolves to other than "photon"); the pixels it changed are counted and warned about.
-    denoise : denoise the objects' effect on the plate with OIDN (render.denoise), albedo and
-        normal AOVs as guides; pixels the objects do not affect keep the plate exactly.
+    denoise : denoise the objects' shading of the ground with OIDN (render.denoise; see
+        :func:`_denoised`); pixels the objects do not affect keep the plate exactly.
     """
     _check_options(mode, spp, albedo_iterations, albedo_spp)
     t0 = time.perf_counter()
@@ -135,8 +135,7 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
     rho_tex = np.where(cover[..., None] > 0, np.maximum(albedo, 0.0), 0.0).astype(np.float32)
     local_objs = local_scene_objects(meshes, rho_tex, plate)
     t = time.perf_counter()
-    from iblkit.render.denoise import GUIDE_AOVS
-    aovs = ("mask",) + GUIDE_AOVS if denoise else ("mask",)
+    aovs = ("mask",)
     without = render_local_scene(cs.camera, cs.lighting, local_objs, [], settings, aovs=aovs)
     timings["render_without_s"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -232,15 +231,24 @@ def _caustic_pass_on(cs: CompositeScene) -> bool:
 
 
 def _denoised(mode, plate, with_, without, R1, R0, object_mask, local_cov, comp):
-    """The composite denoised by OIDN (render.denoise) with the with-objects render's guides, taken
-    only where the objects change the render: elsewhere (:func:`render_difference` = 0, no
-    coverage) the composite stays the plate, exactly as without. The composite itself is denoised,
-    not the two renders apart: they share their random numbers, so their difference is far less
-    noisy than either, and two denoised renders would not keep that."""
-    from iblkit.render.denoise import denoise_render
+    """The composite with the objects' shading on the ground denoised by OIDN (render.denoise), taken
+    only where the objects change the render: elsewhere (:func:`render_difference` = 0, no coverage)
+    it stays the plate, exactly as without.
+
+    What is denoised is the shading ratio R1 / R0 of the local scene with and without the objects:
+    it holds the shadows and the caustics but not the ground's texture (it cancels), and R1 = ratio ×
+    R0 keeps the correlation of the two renders' shared random numbers, which makes their difference
+    far less noisy than either (two renders denoised apart lose it; the composite denoised as a whole
+    changes the plate's own detail). The objects' own pixels keep their samples: measured
+    (bench/denoise.py), OIDN did not lower their error."""
     from iblkit.composite.differential import render_difference
+    from iblkit.render.denoise import denoise_oidn
     affected = (render_difference(R1, R0) != 0).any(-1) | (object_mask > 0)
-    dn = denoise_render(np.maximum(comp, 0.0), with_.aovs)
+    lit = (R0 > 0).all(-1)
+    ratio = np.where(lit[..., None], R1 / np.where(lit[..., None], R0, 1.0), 1.0)
+    ratio_dn = denoise_oidn(np.maximum(ratio, 0.0).astype(np.float32))
+    R1_dn = np.where((lit & (object_mask <= 0))[..., None], ratio_dn * R0, R1)
+    dn, _ = _composite(mode, plate, with_, without, R1_dn, R0, object_mask, local_cov)
     return np.where(affected[..., None], dn, comp).astype(np.float32)
 
 
