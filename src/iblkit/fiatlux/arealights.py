@@ -67,19 +67,78 @@ def match_sources(per_probe: list[list[SourceRegion]], probes) -> list[list[Sour
     return out
 
 
+def _well_sampled(p: dict, mask: np.ndarray) -> bool:
+    """The region's pixels all lie in the mirror ball's well-sampled field (any pixel of other mappings)."""
+    from iblkit.fiatlux.coverage import WELL_SAMPLED_R2
+    if p.get("mapping") != "mirrorball":
+        return True
+    n = mask.shape[0]
+    yy, xx = np.nonzero(mask)
+    u, v = (xx + 0.5) * (2.0 / n) - 1.0, 1.0 - (yy + 0.5) * (2.0 / n)
+    return bool((u * u + v * v <= WELL_SAMPLED_R2).all())
+
+
 def _on_proxy(scene, origins, dirs):
     from iblkit.fiatlux.raycast import intersect
     t, tri, _, _ = intersect(scene, origins, dirs)
     return t, tri
 
 
-def source_lights(env: dict, per_probe, proxy=None, *, illum: bool = True):
+def power_balance(light: dict, probes, images) -> tuple[np.ndarray, list[dict], dict]:
+    """The light's radiance from the probes that see it, and the power balance of every probe whose
+    image it covers (:mod:`iblkit.fiatlux.coverage`).
+
+    Two models of what a source does to what lies behind it: ``opaque`` (a window: it replaces the
+    wall) and ``additive`` (a lamp the background shows around and through). The one under which the
+    probes that see the source agree better is kept (with one such probe: ``opaque``). The radiance
+    is the one that keeps the power balance best over those probes (each probe's P_k / Ω_k, Ω_k exact
+    from the ball's centre, and the minimax of their relative errors); the balance is L·Ω_k against P_k. Returns (radiance for the renderer, balance rows, summary): an ``additive``
+    light is drawn as an opaque shape, so its radiance for the renderer also carries the mean
+    background it hides, Σ_k (P_opaque − P_additive) / Σ_k Ω_k.
+    """
+    from iblkit.fiatlux.coverage import recorded_power
+    recs = [(k, recorded_power(p, im, light)) for k, (p, im) in enumerate(zip(probes, images))]
+    recs = [(k, r) for k, r in recs if r["pixels"] > 0]
+    if not recs:
+        return None, [], {}
+    seeing = [(k, r) for k, r in recs if r["sees"]] or recs
+    om = np.array([r["analytic_solid_angle"] for _, r in seeing])
+
+    def spread(model):
+        # each probe's own radiance P_k / Ω_k; the light's is the one whose largest relative power
+        # error over the probes is least (per channel 2 / (1/L_min + 1/L_max)): the probes' errors
+        # are systematic (edge pixels, background), not noise that more pixels average away
+        P = np.array([r[model] for _, r in seeing])
+        Lk = P / om[:, None]
+        lo, hi = Lk.min(0), Lk.max(0)
+        L = np.where(lo > 0, 2.0 / (1.0 / np.maximum(lo, 1e-30) + 1.0 / np.maximum(hi, 1e-30)), P.sum(0) / om.sum())
+        return L, float(np.max(np.abs(L * om[:, None] - P).max(1) / np.maximum(P.max(1), 1e-30)))
+    fits = {m: spread(m) for m in ("opaque", "additive")}
+    model = min(fits, key=lambda m: fits[m][1]) if len(seeing) >= 2 else "opaque"
+    L = fits[model][0]
+    render = L
+    if model == "additive":
+        render = L + sum(r["opaque"] - r["additive"] for _, r in seeing) / om.sum()
+    rows = [{"probe": probes[k]["name"], "sees": bool(r["sees"]), "recorded_power": r[model].tolist(),
+             "light_power": (L * r["analytic_solid_angle"]).tolist(),
+             "relative_error": float(np.abs(L * r["analytic_solid_angle"] - r[model]).max()
+                                     / max(float(np.max(r[model])), 1e-30)),
+             "covered_solid_angle": r["solid_angle"], "solid_angle": r["analytic_solid_angle"],
+             "pixels": r["pixels"]} for k, r in recs]
+    return render, rows, {"model": model, "source_radiance": L.tolist(),
+                          "seen_by": [probes[k]["name"] for k, _ in seeing if _["sees"]]}
+
+
+def source_lights(env: dict, per_probe, proxy=None, *, illum: bool = True, images=None):
     """The area lights of the matched sources and a report (triangulation gaps, power balance).
 
     Returns (lights, report): lights are scene-schema area lights (``shape`` ``polygon`` or
-    ``sphere``, world frame) with ``power_balance`` per probe.
+    ``sphere``, world frame) with ``power_balance`` per probe (:func:`power_balance`).
     """
     probes = env["probes"]
+    if images is None:
+        from iblkit.fiatlux.bake import load_probe_image
+        images = [load_probe_image(p) for p in probes]
     scene = None
     if proxy is not None:
         from iblkit.fiatlux.raycast import proxy_scene
@@ -116,7 +175,9 @@ def source_lights(env: dict, per_probe, proxy=None, *, illum: bool = True):
         elif X is None:
             continue                    # one probe, no proxy: no position to give it
         if shape == "polygon":
-            best = max(grp, key=lambda r: r.solid_angle)      # the probe that sees it largest
+            # the outline of the probe that sees it largest within its ball's well-sampled field
+            well = [r for r in grp if _well_sampled(probes[r.probe], r.mask)] or grp
+            best = max(well, key=lambda r: r.solid_angle)
             t, tri = _on_proxy(scene, best.outline_origins, best.outline_dirs)
             ok = tri >= 0
             V = best.outline_origins[ok] + t[ok, None] * best.outline_dirs[ok]
@@ -139,14 +200,12 @@ def source_lights(env: dict, per_probe, proxy=None, *, illum: bool = True):
             radius = float(np.mean(radii))
             om = np.array([sphere_solid_angle(X, radius, c) for c in centres])
             light = {"name": entry["name"], "shape": "sphere", "center": X.tolist(), "radius": radius}
-        L = P.sum(0) / om.sum()
-        light.update(radiance=L.tolist(), illum=illum, transform=None)
-        bal = [{"probe": probes[r.probe]["name"], "recorded_power": P[k].tolist(),
-                "light_power": (L * om[k]).tolist(),
-                "relative_error": float(np.abs(L * om[k] - P[k]).max() / max(P[k].max(), 1e-30))}
-               for k, r in enumerate(grp)]
+        L, bal, summary = power_balance(light, probes, images)
+        if L is None:
+            L, bal, summary = P.sum(0) / om.sum(), [], {}
+        light.update(radiance=np.asarray(L).tolist(), illum=illum, transform=None)
         light["power_balance"] = bal
-        entry.update(shape=shape, power_balance=bal)
+        entry.update(shape=shape, power_balance=bal, **summary)
         lights.append(light)
         report.append(entry)
     return lights, report

@@ -61,7 +61,7 @@ def scene_sources(scene_path, *, regions=None, illum: bool = True, **threshold):
     images = [load_probe_image(p) for p in probes]
     regs = read_probe_regions(regions, len(probes)) if regions is not None else None
     per_probe = probe_regions(probes, images, regs, **threshold)
-    lights, rep = source_lights(env, per_probe, proxy, illum=illum)
+    lights, rep = source_lights(env, per_probe, proxy, illum=illum, images=images)
     bake = None
     if proxy is not None:
         from iblkit.fiatlux.bake import bake_probes

@@ -240,7 +240,7 @@ def probes_environment(env: dict, spec: dict) -> list:
     images = [load_probe_image(p) for p in env["probes"]]
     if not given and len(env["probes"]) >= 2:
         from iblkit.fiatlux.arealights import probe_regions, source_lights
-        found, _ = source_lights(env, probe_regions(env["probes"], images), proxy)
+        found, _ = source_lights(env, probe_regions(env["probes"], images), proxy, images=images)
         spheres = [a for a in found if a["shape"] == "sphere"]
     bake = bake_probes(env, proxy, exclude_lights=given or spheres, images=images)
     lk = ProxyLookup(proxy, bake, env.get("strength", 1.0), spheres=spheres)

@@ -166,8 +166,8 @@ def _half_peak_outline(Y: np.ndarray, grown: np.ndarray, background: float) -> n
                         float)
     best = max(lines, key=len)
     pts = best[:-1] if np.allclose(best[0], best[-1]) else best
-    if len(pts) > 64:
-        pts = pts[np.linspace(0, len(pts) - 1, 64).astype(int)]
+    if len(pts) > 256:
+        pts = pts[np.linspace(0, len(pts) - 1, 256).astype(int)]
     return pts + [c0, r0]
 
 
