@@ -60,12 +60,13 @@ def scene_sources(scene_path, *, regions=None, illum: bool = True, **threshold):
         check_inside(proxy, [p["position"] for p in probes], [p["name"] for p in probes], sp)
     images = [load_probe_image(p) for p in probes]
     regs = read_probe_regions(regions, len(probes)) if regions is not None else None
-    per_probe = probe_regions(probes, images, regs, **threshold)
-    lights, rep = source_lights(env, per_probe, proxy, illum=illum, images=images)
     bake = None
     if proxy is not None:
+        # first: the bake refuses probes whose positions contradict their images
         from iblkit.fiatlux.bake import bake_probes
         bake = bake_probes(env, proxy, images=images, source=sp)
+    per_probe = probe_regions(probes, images, regs, **threshold)
+    lights, rep = source_lights(env, per_probe, proxy, illum=illum, images=images)
     report = {"scene": str(sp.resolve()), "sources": rep,
               "bake": None if bake is None else {k: v for k, v in bake.report.items()},
               "unseen_points": [] if bake is None else bake.atlas.centre[bake.unseen].tolist(),
