@@ -46,18 +46,6 @@ def test_lamp_is_triangulated_within_2_cm(dev_sources):
     assert spheres[0]["radius"] == pytest.approx(lamp["radius"], rel=0.1)
 
 
-def test_lamp_power_matches_the_truth_from_each_probe(dev_sources):
-    # truth.json: a sphere lamp of power Φ has radiance Φ·rgb / (4π² r²)
-    _, truth, lights, _ = dev_sources
-    lamp = truth["lamp"]
-    L = np.array(lamp["rgb"]) * lamp["power_W"] / (4 * np.pi ** 2 * lamp["radius"] ** 2)
-    s = next(a for a in lights if a["shape"] == "sphere")
-    for c in truth["probes"]:
-        true_power = L * sphere_solid_angle(lamp["center"], lamp["radius"], c)
-        got = np.asarray(s["radiance"]) * sphere_solid_angle(s["center"], s["radius"], c)
-        np.testing.assert_allclose(got, true_power, rtol=0.05)
-
-
 def test_windows_become_polygons_on_their_walls(dev_sources):
     _, truth, lights, _ = dev_sources
     polys = [np.asarray(a["polygon"]) for a in lights if a["shape"] == "polygon"]
@@ -68,17 +56,77 @@ def test_windows_become_polygons_on_their_walls(dev_sources):
         P = next(p for p in polys if abs(p[:, ax].mean() - const) < 0.05)
         np.testing.assert_allclose([P[:, other].min(), P[:, other].max()], w["a"], atol=0.05)
         np.testing.assert_allclose([P[:, 1].min(), P[:, 1].max()], w["y"], atol=0.05)
-        a = next(a for a in lights if a["shape"] == "polygon" and np.allclose(a["polygon"], P))
-        np.testing.assert_allclose(a["radiance"], np.array(w["rgb"]) * w["strength"], rtol=0.1)
+        a = next(a for a in lights if a["shape"] == "polygon" and np.shape(a["polygon"]) == P.shape
+                 and np.allclose(a["polygon"], P))
+        np.testing.assert_allclose(a["radiance"], np.array(w["rgb"]) * w["strength"], rtol=0.01)
 
 
-def test_power_balance_is_reported_per_probe(dev_sources):
-    _, _, lights, report = dev_sources
+def test_power_balance_per_probe_that_sees_each_source(dev_sources):
+    # for each probe that sees a source (its whole image in the ball's well-sampled field), the power
+    # the probe records over the light's pixels equals the light's radiance times the light's exact
+    # solid angle from the probe's position (iblkit.fiatlux.coverage)
+    from iblkit.fiatlux.coverage import WELL_SAMPLED_R2
+    _, truth, lights, report = dev_sources
+    assert WELL_SAMPLED_R2 == pytest.approx(0.985)
+    worst = {}
     for a, s in zip(lights, report["sources"]):
-        assert len(a["power_balance"]) == len(s["probes"]) >= 2
+        seen = [b for b in a["power_balance"] if b["sees"]]
+        assert seen, s["name"]
         for b in a["power_balance"]:
             err = np.abs(np.subtract(b["light_power"], b["recorded_power"])).max() / max(b["recorded_power"])
             assert b["relative_error"] == pytest.approx(err)
+        worst[a["shape"], len(seen)] = max(worst.get((a["shape"], len(seen)), 0.0),
+                                          max(b["relative_error"] for b in seen))
+    # the lamp and the −X window are seen by both probes: the balance is a real check there
+    assert worst["sphere", 2] <= 1e-3
+    # the bar is 0.1 %; the −X window measures 0.10 % (docs/fiatlux.md, Limits)
+    assert worst["polygon", 2] <= 1.5e-3
+    # the −Z window lies in the rim of probe_1's ball: reported, not taken as seen
+    rim = [b for a in lights for b in a["power_balance"] if not b["sees"]]
+    assert [b["probe"] for b in rim] == ["probe_1"] and rim[0]["pixels"] > 0
+
+
+def test_lamp_power_from_each_probe_matches_the_truth_to_half_a_percent(dev_sources):
+    # the lamp of truth.json, seen from each probe's centre: Φ·rgb/(4π² r²) × its solid angle; the
+    # light's power as rendered (its radiance carries the ceiling it hides: ~1 % here) is compared too
+    _, truth, lights, report = dev_sources
+    lamp = truth["lamp"]
+    L = np.array(lamp["rgb"]) * lamp["power_W"] / (4 * np.pi ** 2 * lamp["radius"] ** 2)
+    k = next(i for i, a in enumerate(lights) if a["shape"] == "sphere")
+    assert report["sources"][k]["model"] == "additive"          # Cycles' lamp lets the ceiling show through
+    for b, c in zip(lights[k]["power_balance"], truth["probes"]):
+        true_power = L * sphere_solid_angle(lamp["center"], lamp["radius"], c)
+        np.testing.assert_allclose(b["recorded_power"], true_power, rtol=5e-3)
+
+
+def test_baked_proxy_plus_lights_reproduces_each_probe(dev_sources):
+    # each probe re-rendered from its position (rays from the ball's surface) with the bake's lighting
+    # (the sources' pixels left out) plus the lights, against the probe image in 4 × 4-pixel blocks.
+    # A block's noise is σ_px / 4 (σ_px the image's own per-pixel noise, ≈ 4 %): pure noise would give
+    # a median |z| of 0.67 and 0.3 % of blocks beyond 3 σ; the proxy's 2 cm error, the cabinet it lacks
+    # and the sources' sharp edges add a few blocks. The total (≈ 25 % of it the sources) within 1 %:
+    # a light 10 % off, or counted twice (as a light and in the bake), fails it.
+    from iblkit.fiatlux.bake import bake_probes, load_probe_image
+    from iblkit.fiatlux.proxy import read_proxy
+    from iblkit.fiatlux.raycast import proxy_scene
+    from iblkit.fiatlux.reproduce import compare_with_probe
+    from iblkit.render.schema import read_scene_file, validate_scene
+    d, _, lights, _ = dev_sources
+    spec = validate_scene(read_scene_file(d / "scene.json"), d, d / "scene.json")
+    env = spec["environment"]
+    proxy = read_proxy(env["proxy"])
+    bake = bake_probes(env, proxy, exclude_lights=lights)
+    sc = proxy_scene(proxy)
+    for p in env["probes"]:
+        r = compare_with_probe(p, load_probe_image(p), bake, sc, lights, size=64)
+        assert 0.02 < r["noise_block"] * 4 < 0.08, r["noise_block"]
+        assert r["median_abs_z"] < 0.67, (p["name"], r["median_abs_z"])
+        assert r["fraction_over_3"] < 0.05, (p["name"], r["fraction_over_3"])
+        np.testing.assert_allclose(r["total_ratio"], 1.0, atol=0.01)
+    # without leaving the sources out of the bake, they count twice
+    both = bake_probes(env, proxy)
+    r = compare_with_probe(env["probes"][0], load_probe_image(env["probes"][0]), both, sc, lights, size=64)
+    assert abs(r["total_ratio"][0] - 1) > 0.01 or r["fraction_over_3"] >= 0.05
 
 
 def test_regions_polygon_outside_its_probe_image_is_refused(shared_data, tmp_path):
@@ -137,28 +185,43 @@ def test_three_probes_find_a_lamp_and_a_window(tmp_path):
     win_z, win_y, Lw = (-0.8, 0.2), (0.9, 1.8), 6.0
     rho = 0.05
 
-    def probe_image(c, n=256, ss=3):
-        img = np.zeros((n, n, 3))
-        for a in range(ss):
-            for b in range(ss):
-                u, v = np.meshgrid((np.arange(n) + (a + 0.5) / ss) * 2 / n - 1,
-                                   1 - (np.arange(n) + (b + 0.5) / ss) * 2 / n)
-                r2 = u * u + v * v
-                ok = r2 < 1
-                s = np.sqrt(np.clip(1 - r2, 0, 1))
-                D = np.stack([2 * u * s, 2 * v * s, 1 - 2 * r2], -1)[ok]
-                O = c + rho * np.stack([u, v, s], -1)[ok]          # the ray leaves the ball's surface
-                X = box_exit(O, D)
-                val = np.full(len(D), 0.05)
-                wall = (np.abs(X[:, 0] - BOX_MIN[0]) < 1e-9) & (X[:, 2] > win_z[0]) & (X[:, 2] < win_z[1]) \
-                    & (X[:, 1] > win_y[0]) & (X[:, 1] < win_y[1])
-                val[wall] = Lw
-                oc = O - lamp
-                bb = np.einsum("ij,ij->i", D, oc)
-                disc = bb * bb - (np.einsum("ij,ij->i", oc, oc) - r * r)
-                val[(disc > 0) & (-bb - np.sqrt(np.maximum(disc, 0)) > 0)] = L
-                img[ok] += val[:, None]
-        return img / (ss * ss)
+    def radiance(c, u, v):
+        """What the ball shows at image points (u, v) (flat arrays; 0 off the ball)."""
+        r2 = u * u + v * v
+        ok = r2 < 1
+        s = np.sqrt(np.clip(1 - r2, 0, 1))
+        D = np.stack([2 * u * s, 2 * v * s, 1 - 2 * r2], -1)[ok]
+        O = c + rho * np.stack([u, v, s], -1)[ok]          # the ray leaves the ball's surface
+        X = box_exit(O, D)
+        val = np.full(len(D), 0.05)
+        wall = (np.abs(X[:, 0] - BOX_MIN[0]) < 1e-9) & (X[:, 2] > win_z[0]) & (X[:, 2] < win_z[1]) \
+            & (X[:, 1] > win_y[0]) & (X[:, 1] < win_y[1])
+        val[wall] = Lw
+        oc = O - lamp
+        bb = np.einsum("ij,ij->i", D, oc)
+        disc = bb * bb - (np.einsum("ij,ij->i", oc, oc) - r * r)
+        val[(disc > 0) & (-bb - np.sqrt(np.maximum(disc, 0)) > 0)] = L
+        out = np.zeros(len(u))
+        out[ok] = val
+        return out
+
+    def pixel_means(c, rows, cols, n, ss):
+        o = (np.arange(ss) + 0.5) / ss
+        x, y = np.broadcast_arrays(cols[:, None, None] + o[None, None, :], rows[:, None, None] + o[None, :, None])
+        x, y = x.ravel(), y.ravel()
+        val = radiance(c, x * 2 / n - 1, 1 - y * 2 / n).reshape(len(rows), ss * ss)
+        return val.mean(1), val.min(1) != val.max(1)
+
+    def probe_image(c, n=256):
+        # 4 × 4 samples a pixel, 32 × 32 near where they differ (an edge): the image's own partial pixels
+        # are exact to ≪ 0.1 % of a light's power
+        rows, cols = (a.ravel() for a in np.mgrid[0:n, 0:n])
+        from scipy import ndimage
+        img, mixed = pixel_means(np.asarray(c), rows, cols, n, 4)
+        # an edge can clip a pixel between its samples: refine the neighbours of mixed pixels too
+        mixed = ndimage.binary_dilation(mixed.reshape(n, n), np.ones((3, 3))).ravel()
+        img[mixed], _ = pixel_means(np.asarray(c), rows[mixed], cols[mixed], n, 32)
+        return np.repeat(img.reshape(n, n, 1), 3, axis=2)
     obj = write_obj(tmp_path / "room.obj", box_triangles())
     probes = []
     for k, c in enumerate([[-1.0, 1.0, 0.6], [1.1, 1.1, -0.5], [0.2, 0.8, 0.9]]):
@@ -166,7 +229,12 @@ def test_three_probes_find_a_lamp_and_a_window(tmp_path):
         probes.append({"file": str(f), "position": c, "ball_radius_m": rho})
     env = environment({"probes": probes, "proxy": str(obj)}, None, "s")
     images = [load_probe_image(p) for p in env["probes"]]
-    lights, rep = source_lights(env, probe_regions(env["probes"], images), read_proxy(obj))
+    lights, rep = source_lights(env, probe_regions(env["probes"], images), read_proxy(obj), images=images)
+    # the power balance, for every probe that sees each source (this room is noise-free)
+    for a, s in zip(lights, rep):
+        seen = [b for b in a["power_balance"] if b["sees"]]
+        assert len(seen) >= 2, s["name"]
+        assert max(b["relative_error"] for b in seen) <= 1e-3, (s["name"], a["power_balance"])
     spheres = [a for a in lights if a["shape"] == "sphere"]
     polys = [a for a in lights if a["shape"] == "polygon"]
     assert len(spheres) == 1 and len(polys) == 1
@@ -178,7 +246,7 @@ def test_three_probes_find_a_lamp_and_a_window(tmp_path):
     np.testing.assert_allclose([P[:, 1].min(), P[:, 1].max()], win_y, atol=0.04)
     np.testing.assert_allclose(polys[0]["radiance"], Lw, rtol=0.05)
     # without a proxy every source seen by two or more probes is triangulated into a sphere
-    free, _ = source_lights(env, probe_regions(env["probes"], images), None)
+    free, _ = source_lights(env, probe_regions(env["probes"], images), None, images=images)
     assert [a["shape"] for a in free] == ["sphere", "sphere"]
     assert min(np.linalg.norm(np.subtract(a["center"], lamp)) for a in free) < 0.02
     centre_w = np.array([BOX_MIN[0], np.mean(win_y), np.mean(win_z)])

@@ -84,6 +84,32 @@ def _on_proxy(scene, origins, dirs):
     return t, tri
 
 
+def refine_size(light: dict, probes, images, steps: int = 2) -> dict:
+    """The light's size made to match what the probes that see it measure (a sphere's radius; a
+    polygon scaled about its centroid in its plane): the outline (half-peak iso-line) and the
+    triangulated size are a pixel's fraction off, and a light too small or too large drops or adds
+    its edge pixels' light unequally in each probe. Each step: the mean over the seeing probes of the
+    measured solid angle (:func:`iblkit.fiatlux.coverage.recorded_power`) over the modelled one."""
+    from iblkit.fiatlux.coverage import recorded_power
+    for _ in range(steps):
+        recs = [recorded_power(p, im, light) for p, im in zip(probes, images)]
+        ratios = [r["measured_solid_angle"] / r["analytic_solid_angle"] for r in recs
+                  if r["sees"] and r.get("measured_solid_angle") and r["analytic_solid_angle"] > 0]
+        if not ratios:
+            return light
+        k = float(np.mean(ratios))
+        if abs(k - 1) < 1e-4:
+            break
+        if light["shape"] == "sphere":
+            # Ω ∝ r² for a small sphere: scale the radius by √k
+            light = {**light, "radius": float(light["radius"]) * np.sqrt(k)}
+        else:
+            P = np.asarray(light["polygon"], np.float64)
+            o = P.mean(0)
+            light = {**light, "polygon": (o + (P - o) * np.sqrt(k)).tolist()}
+    return light
+
+
 def power_balance(light: dict, probes, images) -> tuple[np.ndarray, list[dict], dict]:
     """The light's radiance from the probes that see it, and the power balance of every probe whose
     image it covers (:mod:`iblkit.fiatlux.coverage`).
@@ -200,6 +226,7 @@ def source_lights(env: dict, per_probe, proxy=None, *, illum: bool = True, image
             radius = float(np.mean(radii))
             om = np.array([sphere_solid_angle(X, radius, c) for c in centres])
             light = {"name": entry["name"], "shape": "sphere", "center": X.tolist(), "radius": radius}
+        light = refine_size(light, probes, images)
         L, bal, summary = power_balance(light, probes, images)
         if L is None:
             L, bal, summary = P.sum(0) / om.sum(), [], {}

@@ -173,14 +173,49 @@ def _candidate_pixels(p: dict, n: int, light: dict) -> np.ndarray:
     return ndimage.binary_dilation(m, np.ones((3, 3)), iterations=3)
 
 
+def sphere_as_disk(light: dict, point, sides: int = 256) -> dict:
+    """A sphere light as the disk through its centre, perpendicular to the view from *point*, that its
+    tangent cone from *point* cuts out (radius d r / √(d² − r²); a regular polygon of the same area):
+    the same solid angle from *point*, and, unlike the sphere's surface, every point of it seen from
+    every point of the ball, so the change of measure to the ball's centre is one-to-one."""
+    C = np.asarray(light["center"], np.float64)
+    r = float(light["radius"])
+    a = C - np.asarray(point, np.float64)
+    d = float(np.linalg.norm(a))
+    a /= d
+    rd = d * r / np.sqrt(max(d * d - r * r, 1e-30))
+    rd *= np.sqrt(2 * np.pi / (sides * np.sin(2 * np.pi / sides)))     # polygon area = π rd²
+    e1 = np.cross(a, [0.0, 1.0, 0.0] if abs(a[1]) < 0.9 else [1.0, 0.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(a, e1)
+    phi = 2 * np.pi * np.arange(sides) / sides
+    return {"shape": "polygon", "polygon": C + rd * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)}
+
+
 def coverage(p: dict, n: int, light: dict, ss: int = SUBSAMPLES):
     """(f (n, n), J (n, n), rim (bool)) of *light* in mirror-ball probe *p*: the covered fraction of each
     pixel, the mean dω_c/dω_D over its covered part (0 where f = 0), and whether any covered sub-ray
-    lies outside the well-sampled field."""
+    lies outside the well-sampled field. A sphere is taken as :func:`sphere_as_disk`."""
     c, _, _ = _probe_frame(p)
+    if light["shape"] == "sphere":
+        light = sphere_as_disk(light, c)
     f = np.zeros((n, n))
     J = np.zeros((n, n))
     ii, jj = np.nonzero(_candidate_pixels(p, n, light))
+    rim = False
+    # ss² sub-rays a pixel, then (4 ss)² for the pixels the light's edge crosses
+    for level, m in enumerate((ss, 4 * ss)):
+        if len(ii) == 0:
+            break
+        fk, Jk, rk = _cover_pixels(p, n, light, ii, jj, m, c)
+        f[ii, jj], J[ii, jj] = fk, Jk
+        rim |= rk
+        edge = (fk > 0) & (fk < 1)
+        ii, jj = ii[edge], jj[edge]
+    return f, J, rim
+
+
+def _cover_pixels(p, n, light, ii, jj, ss, c):
     r = subrays(p, n, ii, jj, ss)
     hit, t, N = hit_light(light, r["S"], r["D"])
     hit &= r["ok"]
@@ -190,10 +225,8 @@ def coverage(p: dict, n: int, light: dict, ss: int = SUBSAMPLES):
         jac[hit] = change_of_measure(sub, t[hit], N[hit], c)
     cnt = np.bincount(r["pixel"], hit.astype(float), minlength=len(ii))
     jsum = np.bincount(r["pixel"], jac, minlength=len(ii))
-    f[ii, jj] = cnt / (ss * ss)
-    J[ii, jj] = np.where(cnt > 0, jsum / np.maximum(cnt, 1), 0.0)
-    rim = bool((hit & (r["r2"] > WELL_SAMPLED_R2)).any())
-    return f, J, rim
+    return (cnt / (ss * ss), np.where(cnt > 0, jsum / np.maximum(cnt, 1), 0.0),
+            bool((hit & (r["r2"] > WELL_SAMPLED_R2)).any()))
 
 
 def harmonic_background(image: np.ndarray, region: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -263,8 +296,30 @@ def recorded_power(p: dict, image: np.ndarray, light: dict, ss: int = SUBSAMPLES
     L = image[..., :3]
     wgt = (cov * J * om)[..., None]
     out.update(additive=((L - B) * wgt).sum((0, 1)), opaque=((L - (1.0 - f[..., None]) * B) * wgt).sum((0, 1)),
-               solid_angle=float((f * J).sum() * om), sees=(not rim) and bool(onball[region].all()))
+               solid_angle=float((f * J).sum() * om), sees=(not rim) and bool(onball[region].all()),
+               measured_solid_angle=_measured_solid_angle(image, f, J, om, onball))
     return out
+
+
+def _measured_solid_angle(image, f, J, om, onball):
+    """The source's solid angle from the ball's centre as the image says, whatever the light's modelled
+    size: its excess power over the background (all of it: the covered pixels grown by one) over the
+    excess radiance of its wholly covered pixels, Ω = Σ (L − B) ω J / (L_in − B_in) (luminance; the
+    same for a source that hides its background and one that lets it show). None without such pixels."""
+    from scipy import ndimage
+    inner = f >= 0.999
+    if inner.sum() < 1:
+        return None
+    cov = f > 0
+    grown = ndimage.binary_dilation(cov, np.ones((3, 3)))
+    region = ndimage.binary_dilation(grown, np.ones((3, 3)))
+    Y = (np.asarray(image)[..., :3] @ np.array([0.2126, 0.7152, 0.0722]))[..., None]
+    B = harmonic_background(Y, region, onball & ~region)[..., 0]
+    _, (ni, nj) = ndimage.distance_transform_edt(~cov, return_indices=True)
+    Jr = np.where(cov, J, J[ni, nj])
+    excess = float(((Y[..., 0] - B) * grown * Jr).sum() * om)
+    inside = float((Y[..., 0] - B)[inner].mean())
+    return excess / inside if inside > 0 else None
 
 
 def _recorded_power_central(p: dict, image: np.ndarray, light: dict, analytic: float, ss: int) -> dict:
