@@ -79,8 +79,7 @@ def test_power_balance_per_probe_that_sees_each_source(dev_sources):
                                           max(b["relative_error"] for b in seen))
     # the lamp and the −X window are seen by both probes: the balance is a real check there
     assert worst["sphere", 2] <= 1e-3
-    # the bar is 0.1 %; the −X window measures 0.10 % (docs/fiatlux.md, Limits)
-    assert worst["polygon", 2] <= 1.5e-3
+    assert worst["polygon", 2] <= 1e-3
     # the −Z window lies in the rim of probe_1's ball: reported, not taken as seen
     rim = [b for a in lights for b in a["power_balance"] if not b["sees"]]
     assert [b["probe"] for b in rim] == ["probe_1"] and rim[0]["pixels"] > 0

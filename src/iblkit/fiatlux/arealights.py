@@ -84,18 +84,20 @@ def _on_proxy(scene, origins, dirs):
     return t, tri
 
 
-def refine_size(light: dict, probes, images, steps: int = 2) -> dict:
+def refine_size(light: dict, probes, images, steps: int = 2, min_probes: int = 1) -> dict:
     """The light's size made to match what the probes that see it measure (a sphere's radius; a
     polygon scaled about its centroid in its plane): the outline (half-peak iso-line) and the
     triangulated size are a pixel's fraction off, and a light too small or too large drops or adds
     its edge pixels' light unequally in each probe. Each step: the mean over the seeing probes of the
-    measured solid angle (:func:`iblkit.fiatlux.coverage.recorded_power`) over the modelled one."""
+    measured solid angle (:func:`iblkit.fiatlux.coverage.recorded_power`) over the modelled one, when
+    at least *min_probes* probes see the light (a polygon's outline stands with one view: near a
+    ball's rim the image of a sharp edge spreads, and one view measures the window 2–4 % large)."""
     from iblkit.fiatlux.coverage import recorded_power
     for _ in range(steps):
         recs = [recorded_power(p, im, light) for p, im in zip(probes, images)]
         ratios = [r["measured_solid_angle"] / r["analytic_solid_angle"] for r in recs
                   if r["sees"] and r.get("measured_solid_angle") and r["analytic_solid_angle"] > 0]
-        if not ratios:
+        if len(ratios) < min_probes or not ratios:
             return light
         k = float(np.mean(ratios))
         if abs(k - 1) < 1e-4:
@@ -226,7 +228,7 @@ def source_lights(env: dict, per_probe, proxy=None, *, illum: bool = True, image
             radius = float(np.mean(radii))
             om = np.array([sphere_solid_angle(X, radius, c) for c in centres])
             light = {"name": entry["name"], "shape": "sphere", "center": X.tolist(), "radius": radius}
-        light = refine_size(light, probes, images)
+        light = refine_size(light, probes, images, min_probes=1 if shape == "sphere" else 2)
         L, bal, summary = power_balance(light, probes, images)
         if L is None:
             L, bal, summary = P.sum(0) / om.sum(), [], {}
