@@ -160,8 +160,24 @@ def main() -> None:
         err = (f"{100 * np.linalg.norm(np.subtract(l['center'], lamp['center'])):.2f} cm"
                if l["shape"] == "sphere" and lamp else "")
         srows.append([s["name"], s["shape"], ",".join(s["probes"]), f"{s.get('ray_gap_m', 0) * 100:.2f} cm", err,
-                      " ".join(f"{100 * b['relative_error']:.2f} %" for b in s["power_balance"])])
-    print_table("sources", ["source", "shape", "probes", "ray gap", "lamp error", "power balance per probe"], srows)
+                      s.get("model", ""),
+                      " ".join(f"{b['probe']} {100 * b['relative_error']:.3f} %" + ("" if b["sees"] else " (rim)")
+                               for b in s["power_balance"])])
+    print_table("sources (power balance: the probes that see each source; (rim): in the ball's rim, not counted)",
+                ["source", "shape", "probes", "ray gap", "lamp error", "model", "power balance per probe"], srows)
+    from iblkit.fiatlux.bake import bake_probes as _bake, load_probe_image
+    from iblkit.fiatlux.raycast import proxy_scene
+    from iblkit.fiatlux.reproduce import compare_with_probe
+    proxy = read_proxy(env["proxy"])
+    lit = _bake(env, proxy, exclude_lights=lights)
+    sc = proxy_scene(proxy)
+    rrows = []
+    for p in env["probes"]:
+        r = compare_with_probe(p, load_probe_image(p), lit, sc, lights, size=64)
+        rrows.append([p["name"], r["blocks"], f"{100 * r['noise_block']:.2f} %", f"{r['median_abs_z']:.2f}",
+                      f"{100 * r['fraction_over_3']:.1f} %", " ".join(f"{x:.4f}" for x in r["total_ratio"])])
+    print_table("each probe re-rendered from its position: bake without the sources + the lights, 4×4-pixel blocks",
+                ["probe", "blocks", "block noise", "median |z|", "blocks > 3σ", "total model / image"], rrows)
 
 
 if __name__ == "__main__":
