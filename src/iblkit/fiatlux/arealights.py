@@ -91,7 +91,7 @@ def refine_size(light: dict, probes, images, steps: int = 2, min_probes: int = 1
     its edge pixels' light unequally in each probe. Each step: the mean over the seeing probes of the
     measured solid angle (:func:`iblkit.fiatlux.coverage.recorded_power`) over the modelled one, when
     at least *min_probes* probes see the light (a polygon's outline stands with one view: near a
-    ball's rim the image of a sharp edge spreads, and one view measures the window 2–4 % large)."""
+    ball's rim the image of a sharp edge spreads, and one view measured a window about 2 % large)."""
     from iblkit.fiatlux.coverage import recorded_power
     for _ in range(steps):
         recs = [recorded_power(p, im, light) for p, im in zip(probes, images)]
