@@ -101,3 +101,12 @@ def test_lights_scene_polygon_outside_its_probe_image(shared_data, tmp_path, cap
     err = capsys.readouterr().err
     assert "regions.json" in err and "outside the 256×256 image" in err and "probe 1" in err, err
     assert not out.exists()
+
+
+def test_composite_takes_the_dev_shoot_as_it_is(shared_data, tmp_path):
+    # a scene-only shoot (scene.json, no shoot.json): `iblkit composite --shoot DIR` must take it
+    d = shared_data / "synthetic" / "fiatlux-dev"
+    out = tmp_path / "out"
+    assert main(["composite", "--shoot", str(d), "--out", str(out), "--spp", "1", "--albedo-spp", "1",
+                 "--downsample", "8", "--quiet"]) == 0
+    assert (out / "composite.exr").is_file() and (out / "composite.json").is_file()

@@ -171,6 +171,26 @@ def test_lights_json_v2_round_trips_into_the_scene_model(tmp_path):
         read_lights_json(tmp_path / "v1.json")
 
 
+def _pixel_means(radiance, c, rows, cols, n, ss):
+    """Mean of *radiance*(c, u, v) over ss × ss points of each mirror-ball pixel, and whether they differ."""
+    o = (np.arange(ss) + 0.5) / ss
+    x, y = np.broadcast_arrays(cols[:, None, None] + o[None, None, :], rows[:, None, None] + o[None, :, None])
+    val = radiance(c, x.ravel() * 2 / n - 1, 1 - y.ravel() * 2 / n).reshape(len(rows), ss * ss)
+    return val.mean(1), val.min(1) != val.max(1)
+
+
+def _supersampled_probe(radiance, c, n=256):
+    """An n × n grey probe: 4 × 4 samples a pixel, 32 × 32 near where they differ (an edge can clip a
+    pixel between its samples, so the mixed pixels' neighbours too): the image's own partial pixels
+    are exact to ≪ 0.1 % of a light's power."""
+    from scipy import ndimage
+    rows, cols = (a.ravel() for a in np.mgrid[0:n, 0:n])
+    img, mixed = _pixel_means(radiance, c, rows, cols, n, 4)
+    mixed = ndimage.binary_dilation(mixed.reshape(n, n), np.ones((3, 3))).ravel()
+    img[mixed], _ = _pixel_means(radiance, c, rows[mixed], cols[mixed], n, 32)
+    return np.repeat(img.reshape(n, n, 1), 3, axis=2)
+
+
 def test_three_probes_find_a_lamp_and_a_window(tmp_path):
     # an analytic room (conftest box), a window on the −X wall and a lamp hanging in the room, seen by
     # three probes with balls of 5 cm: one sphere at the lamp, one polygon on the window, all probes
@@ -204,27 +224,10 @@ def test_three_probes_find_a_lamp_and_a_window(tmp_path):
         out[ok] = val
         return out
 
-    def pixel_means(c, rows, cols, n, ss):
-        o = (np.arange(ss) + 0.5) / ss
-        x, y = np.broadcast_arrays(cols[:, None, None] + o[None, None, :], rows[:, None, None] + o[None, :, None])
-        x, y = x.ravel(), y.ravel()
-        val = radiance(c, x * 2 / n - 1, 1 - y * 2 / n).reshape(len(rows), ss * ss)
-        return val.mean(1), val.min(1) != val.max(1)
-
-    def probe_image(c, n=256):
-        # 4 × 4 samples a pixel, 32 × 32 near where they differ (an edge): the image's own partial pixels
-        # are exact to ≪ 0.1 % of a light's power
-        rows, cols = (a.ravel() for a in np.mgrid[0:n, 0:n])
-        from scipy import ndimage
-        img, mixed = pixel_means(np.asarray(c), rows, cols, n, 4)
-        # an edge can clip a pixel between its samples: refine the neighbours of mixed pixels too
-        mixed = ndimage.binary_dilation(mixed.reshape(n, n), np.ones((3, 3))).ravel()
-        img[mixed], _ = pixel_means(np.asarray(c), rows[mixed], cols[mixed], n, 32)
-        return np.repeat(img.reshape(n, n, 1), 3, axis=2)
     obj = write_obj(tmp_path / "room.obj", box_triangles())
     probes = []
     for k, c in enumerate([[-1.0, 1.0, 0.6], [1.1, 1.1, -0.5], [0.2, 0.8, 0.9]]):
-        f = write_image(tmp_path / f"p{k}.exr", probe_image(np.array(c)).astype(np.float32))
+        f = write_image(tmp_path / f"p{k}.exr", _supersampled_probe(radiance, np.array(c)).astype(np.float32))
         probes.append({"file": str(f), "position": c, "ball_radius_m": rho})
     env = environment({"probes": probes, "proxy": str(obj)}, None, "s")
     images = [load_probe_image(p) for p in env["probes"]]

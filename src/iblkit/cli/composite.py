@@ -108,8 +108,9 @@ def _run(args) -> int:
     if bool(args.scene) == bool(args.shoot):
         raise IblkitError("give either a scene file or --shoot DIR (not both, not neither)",
                           hint="iblkit composite --shoot shoot/ --out out/   or   iblkit composite scene.toml --out out/")
-    if args.shoot:
-        _args.check_shoot(args.shoot)
+    if args.shoot and not ((Path(args.shoot) / "scene.json").is_file()
+                           and not (Path(args.shoot) / "shoot.json").exists()):
+        _args.check_shoot(args.shoot)     # a scene-only shoot (scene.json, the light given) has no shoot.json
     inputs = [p for p in (args.scene, args.shoot, args.points, args.vanishing) if p]
     _args.check_outputs(folders={"--out": args.out}, inputs=inputs)
     if args.shoot and Path(args.out).resolve().is_relative_to(Path(args.shoot).resolve()):

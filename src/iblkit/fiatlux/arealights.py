@@ -232,8 +232,7 @@ def source_lights(env: dict, per_probe, proxy=None, *, illum: bool = True, image
         L, bal, summary = power_balance(light, probes, images)
         if L is None:
             L, bal, summary = P.sum(0) / om.sum(), [], {}
-        light.update(radiance=np.asarray(L).tolist(), illum=illum, transform=None)
-        light["power_balance"] = bal
+        light.update(radiance=np.asarray(L).tolist(), illum=illum, transform=None, power_balance=bal)
         entry.update(shape=shape, power_balance=bal, **summary)
         lights.append(light)
         report.append(entry)

@@ -238,7 +238,7 @@ def harmonic_background(image: np.ndarray, region: np.ndarray, valid: np.ndarray
     ii, jj = np.nonzero(region)
     idx = -np.ones((h, w), np.int64)
     idx[ii, jj] = np.arange(len(ii))
-    rows, cols, vals = [], [], []
+    rows, cols = [], []
     diag = np.zeros(len(ii))
     rhs = np.zeros((len(ii), image.shape[2]))
     for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)):

@@ -8,14 +8,14 @@ Here a source region of probe k comes from the user's polygon (probe pixels)
 or from a threshold: pixels above ``relative`` × the probe's mean luminance
 form candidate components, of which the pixels above ``peak_fraction`` × the
 component's peak are kept (so a lamp's brightly lit ceiling is not taken
-for the lamp). For each region
+for the lamp). For each region a first estimate of its power
 
-    P_k = Σ_p max(L_p − B, 0) Ω_p + B Ω_outline     (the power probe k records from it)
+    P_k = Σ_p max(L_p − B, 0) Ω_p + B Ω_outline
 
-over the region grown by one pixel (its edge pixels are partly source, partly
-background), B the median of a ring around it (0 for a user's polygon, whose
-pixels are the source), Ω_p the pixel's solid angle, Ω_outline the solid
-angle inside the outline (a source hides the wall behind it).
+over the region grown by one pixel, B the median of a ring around it (0 for
+a user's polygon), serves to place and size it; once the light is placed, the
+power each probe records over the light's own pixels (parallax, partial
+pixels and background measured properly) is :mod:`iblkit.fiatlux.coverage`'s.
 Its outline (the user's polygon, or the iso-line halfway between B and the
 peak) and its power centroid are rays from the ball's surface (c + ρ n).
 
@@ -27,9 +27,7 @@ outline of the probe that sees it largest, projected, 2 mm in front); one off
 the proxy (a lamp hanging in the room) — and every source when there is no
 proxy — becomes a sphere of the measured size at the triangulated point.
 
-Radiance: L = Σ_k P_k / Σ_k Ω_k(light) over the probes that see it, so the
-power each probe would record from the light, L·Ω_k, matches P_k (the
-power balance, reported per probe).
+Radiance and the power balance: :func:`iblkit.fiatlux.arealights.power_balance`.
 """
 from __future__ import annotations
 
