@@ -21,12 +21,15 @@ from the probe's position), with the light's parts the ball does not see left
 out. Radiance is the same along a ray, and a light's radiance does not depend
 on direction, so the change of variables is exact.
 
-**Recorded power.** What the source adds to probe k's image over the
-background B (the image filled harmonically across the light's pixels from the
-ring around them — the wall behind a window, the ceiling around and seen
-through a lamp, which belong to the bake):
+**Recorded power.** Over the pixels the light covers (f_p > 0), with B the
+image filled harmonically across them (and one pixel more) from the ring
+around them — the wall behind a window, the ceiling around a lamp:
 
-    P_k = Σ_p (L_p − B_p) ω_p J_p       over the pixels the light covers, grown by one pixel.
+    additive  P_k = Σ_p (L_p − B_p) ω_p J_p              (a source the background shows through)
+    opaque    P_k = Σ_p (L_p − (1 − f_p) B_p) ω_p J_p    (a source that hides what is behind it)
+
+(:func:`recorded_power`; which model a light follows is decided by the probes'
+agreement, :func:`iblkit.fiatlux.arealights.power_balance`).
 
 **Sees.** A probe sees a source when the light's whole image lies in the ball's
 well-sampled field, u² + v² ≤ ``WELL_SAMPLED_R2`` (the bake's rim limit): there
