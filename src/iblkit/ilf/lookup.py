@@ -33,17 +33,23 @@ from p at that point X. Its density converts with the dome's area measure,
 ℓ = (X − q)/|X − q|, cos = |· · n_X| — exact, so MIS with the BSDF (power
 heuristic, in the integrator) stays unbiased however good the lights' positions are.
 
-Memory on the device: the tiles, float32 RGB (12 B/pixel), and a float32 pmf and
-CDF per probe pixel (8 B/pixel): 20 n_i n_j T² bytes (ilf-dev: 12.8 MB).
+Memory on the device: every probe's 2 × 2 texel neighbourhoods as records (float32 RGB of four
+texels, 48 B, and their probabilities, 16 B, :func:`iblkit.ilf.tables.texel_blocks`; a bilinear tap
+in one probe is one record), 64 (T + 1)² n_i n_j bytes, an alias table per probe (8 B/pixel) and a
+flag per texel block (whether any probe has light there; reads are skipped where none has): ilf-dev
+48 MB.
+Downsample larger fields (:meth:`IncidentLightField.downsampled`) before rendering.
 """
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
 
 from iblkit.errors import IblkitError
 from iblkit.ilf.field import IncidentLightField
+from iblkit.ilf.tables import alias_tables, fill_from_nearest, light_points, texel_blocks, unexplained_power
 from iblkit.render.lookup import LightLookup
 
 mi = None   # set on first use (Mitsuba variants are chosen at run time)
@@ -59,87 +65,6 @@ def _modules():
     return mi, dr
 
 
-def light_points(field: IncidentLightField, max_lights: int = 3, cone_deg: float = 4.0) -> list[tuple]:
-    """Positions of the field's compact lights, triangulated from the probes: [(X (3,), power share)].
-
-    Every probe's local maxima that carry ≥ 2 % of its power are rays (x_k, d, power). Greedily, the
-    strongest ray not yet explained seeds a light; the rays whose direction passes within *cone_deg*
-    of the current estimate are explained by it, and the estimate is their power-weighted
-    least-squares intersection (three rounds). A light must be seen by two probes whose rays are not
-    parallel. Broad light (a sky) explains itself by no point and is simply left out: the points only
-    pick which probes sampling draws from, never what is rendered.
-    """
-    T = field.tile
-    d, inside = field.world_directions()
-    om = field.solid_angles() * inside
-    t = field.tiles().mean(axis=-1) * om                          # (n_j, n_i, T, T) power per pixel
-    pad = np.pad(t, ((0, 0), (0, 0), (1, 1), (1, 1)))
-    peak = np.ones(t.shape, bool)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            if dy or dx:
-                peak &= t >= pad[:, :, 1 + dy:1 + dy + T, 1 + dx:1 + dx + T]
-    tot = t.sum(axis=(2, 3), keepdims=True)
-    peak &= (t > 0.02 * tot) & (t > 0)
-    jj, ii, yy, xx = np.nonzero(peak)
-    if jj.size < 2:
-        return []
-    # a peak's power: its 3 × 3 neighbourhood (a lamp straddles pixels)
-    w = sum(pad[jj, ii, 1 + yy + dy, 1 + xx + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1))
-    x = field.positions()[jj, ii]
-    dirs = d[yy, xx]
-    free = np.ones(len(w), bool)
-    cos_tol = np.cos(np.radians(cone_deg))
-    out = []
-    for _ in range(max_lights):
-        if not free.any() or w[free].sum() < 0.05 * w.sum():
-            break
-        seed = np.flatnonzero(free)[np.argmax(w[free])]
-        member = np.zeros(len(w), bool)
-        member[seed] = True
-        X = None
-        for _ in range(3):
-            if X is None:
-                # start from the seed's direction: every ray within the cone of it, from any probe
-                member = free & (dirs @ dirs[seed] > np.cos(np.radians(4 * cone_deg)))
-            else:
-                v = X[None, :] - x
-                r = np.linalg.norm(v, axis=1)
-                member = free & (np.einsum("kc,kc->k", v, dirs) > cos_tol * r)
-            if member.sum() < 2:
-                break
-            P = np.eye(3)[None] - dirs[member][:, :, None] * dirs[member][:, None, :]
-            wm = w[member] / w[member].sum()
-            A = np.einsum("k,kab->ab", wm, P)
-            if np.linalg.cond(A) > 1e6:
-                break
-            X = np.linalg.solve(A, np.einsum("k,kab,kb->a", wm, P, x[member]))
-        free[seed] = False
-        if X is None or member.sum() < 2 or (X - field.origin) @ field.normal <= 0:
-            continue
-        free &= ~member
-        out.append((X, float(w[member].sum() / w.sum())))
-    return out
-
-
-def _unexplained_power(field: IncidentLightField, points, cone_deg: float = 12.0) -> float:
-    """Fraction of the field's power (Σ L̄ Ω over every probe) in pixels farther than *cone_deg* from
-    every one of *points* as seen from their probe."""
-    d, inside = field.world_directions()
-    pw = field.tiles().mean(axis=-1) * (field.solid_angles() * inside)[None, None]
-    total = float(pw.sum())
-    if total <= 0:
-        return 0.0
-    near = np.zeros(pw.shape, bool)
-    pos = field.positions()
-    c = np.cos(np.radians(cone_deg))
-    for X in points:
-        v = X[None, None, :] - pos
-        v /= np.linalg.norm(v, axis=-1, keepdims=True)
-        near |= np.einsum("jic,yxc->jiyx", v, d) > c
-    return float(pw[~near].sum() / total)
-
-
 class IlfLookup(LightLookup):
     """An incident light field as a light lookup (see the module docstring)."""
 
@@ -150,39 +75,18 @@ class IlfLookup(LightLookup):
         self.outside = outside
         self.strength = float(strength)
         self.ni, self.nj, self.T = f.n_i, f.n_j, f.tile
+        self.n_probes = f.n_i * f.n_j
         self.si, self.sj = (float(s) for s in f.spacing)
         self.theta_max = math.radians(f.fov_deg) / 2.0
         self.projection = f.projection
-        T = self.T
-        tiles = np.ascontiguousarray(f.tiles(), dtype=np.float32)          # (n_j, n_i, T, T, 3)
-        _, inside = f.local_directions()
-        valid = np.broadcast_to(inside, (f.n_j, f.n_i, T, T)).astype(np.float32)
-        if f.mask is not None:
-            valid = valid * f.mask.reshape(f.n_j, T, f.n_i, T).transpose(0, 2, 1, 3)
-        # texels without data (outside the field of view, masked) take their nearest recorded texel's
-        # value, so plain bilinear interpolation near the rim uses recorded light only
-        self.rad = mi.Float(_fill_from_nearest(tiles, valid > 0).ravel())
-        # per-probe pixel CDFs, p ∝ mean(RGB) · Ω
-        om = f.solid_angles()
-        pw = tiles.mean(axis=-1).astype(np.float64) * om * valid
-        pw = pw.reshape(f.n_j * f.n_i, T * T)
-        tot = pw.sum(axis=1)
-        self.has_light = mi.Float((tot > 0).astype(np.float32))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            pmf = np.where(tot[:, None] > 0, pw / tot[:, None], 0.0)
-        cdf = np.cumsum(pmf, axis=1)
-        cdf[tot > 0, -1] = 1.0
-        self.cdf = mi.Float(cdf.astype(np.float32).ravel())
-        self.pmf = mi.Float(pmf.astype(np.float32).ravel())
-        self.select_weight = float((np.einsum("jiyxc,yx->c", tiles, om.astype(np.float32))).mean())
+        tab = _field_tables(f)
+        for k in ("has_light", "blocks", "block_pmf", "occupied", "alias", "select_weight"):
+            setattr(self, k, tab[k])
         v3 = lambda a: mi.Vector3f(*(float(x) for x in a))    # noqa: E731
         self.O, self.N = v3(f.origin), v3(f.normal)
         self.Ai, self.Aj = v3(f.axis_i), v3(f.axis_j)
         self.R_, self.U_, self.Z_ = v3(f.image_right), v3(f.image_up), v3(f.optical_axis)
-        pts = light_points(f)
-        # the vertical foot keeps a fifth of the samples: light no point explains (a sky, a wall) is
-        # still sampled from the probes right below p
-        unexplained = _unexplained_power(f, [X for X, _ in pts])
+        pts, unexplained = tab["points"], tab["unexplained"]
         # the vertical foot samples the light no triangulated point explains (a sky, a wall); where the
         # points explain all but 1 % of the power it is left out (one set less to evaluate)
         self.vertical_share = 1.0 if not pts else (0.0 if unexplained < 0.01 else max(0.2, unexplained))
@@ -194,7 +98,7 @@ class IlfLookup(LightLookup):
         self.dome_radius = dome_radius
         self.env = environment
         self.importance = bool(importance)     # False: found by BSDF sampling only (a baseline)
-        self.nbytes = tiles.nbytes + 2 * cdf.size * 4          # radiance, CDF, pmf (float32)
+        self.nbytes = 4 * (dr.width(self.blocks) + dr.width(self.block_pmf) + dr.width(self.alias))
 
     # ------------------------------------------------------------ geometry helpers
     def _grid_coords(self, q):
@@ -216,16 +120,26 @@ class IlfLookup(LightLookup):
         return [(i0, j0, (1 - fa) * (1 - fb)), (i1, j0, fa * (1 - fb)),
                 (i0, j1, (1 - fa) * fb), (i1, j1, fa * fb)]
 
-    def _to_uv(self, d):
-        """World direction → fisheye (u, v) and whether it lies inside the field of view."""
+    def _to_uv(self, d, density: bool = False):
+        """World direction → fisheye (u, v), whether it lies inside the field of view, and with
+        *density* also du dv/dΩ of the projection (docs/conventions.md, 'Fisheye hemispheres')."""
         x, y, z = dr.dot(d, self.R_), dr.dot(d, self.U_), dr.dot(d, self.Z_)
         theta = dr.acos(dr.clip(z, -1.0, 1.0))
         if self.projection == "equidistant":
-            r = theta / self.theta_max
+            r = theta * (1.0 / self.theta_max)
         else:
-            r = dr.sin(theta * 0.5) / math.sin(self.theta_max * 0.5)
-        s = dr.sqrt(dr.maximum(x * x + y * y, 1e-20))
-        return r * x / s, r * y / s, (theta <= self.theta_max) & (r <= 1.0)
+            r = dr.sin(theta * 0.5) * (1.0 / math.sin(self.theta_max * 0.5))
+        s = dr.sqrt(dr.maximum(x * x + y * y, 1e-20))         # sin θ
+        k = r / s
+        out = (k * x, k * y, (theta <= self.theta_max) & (r <= 1.0))
+        if not density:
+            return out
+        if self.projection == "equidistant":
+            # dΩ/(du dv) = θ_max sin(θ_max r)/r = θ_max² sin θ / θ
+            inv_j = dr.select(theta > 1e-6, theta / (self.theta_max ** 2 * s), 1.0 / self.theta_max ** 2)
+        else:
+            inv_j = mi.Float(1.0 / (4.0 * math.sin(self.theta_max * 0.5) ** 2))
+        return out + (inv_j,)
 
     def _from_uv(self, u, v):
         r = dr.sqrt(u * u + v * v)
@@ -237,31 +151,39 @@ class IlfLookup(LightLookup):
         k = dr.select(r > 1e-9, st / dr.maximum(r, 1e-9), 0.0)
         return dr.normalize(self.R_ * (k * u) + self.U_ * (k * v) + self.Z_ * ct)
 
-    def _jacobian(self, u, v):
-        """dΩ/(du dv) of the projection (docs/conventions.md, 'Fisheye hemispheres')."""
-        if self.projection == "equidistant":
-            r = dr.sqrt(u * u + v * v)
-            return dr.select(r > 1e-6, self.theta_max * dr.sin(self.theta_max * r) / dr.maximum(r, 1e-6),
-                             self.theta_max * self.theta_max)
-        return mi.Float(4.0 * math.sin(self.theta_max * 0.5) ** 2)
-
     def _texels(self, u, v):
-        """The four texels around (u, v) (flat index inside a tile) and their bilinear weights (0 off the tile)."""
+        """The texel block around (u, v) (record row, column) and the four texels' bilinear weights.
+
+        Texels past the tile have probability 0 in the records, so they add nothing.
+        """
         T = self.T
         c = (u + 1.0) * (0.5 * T) - 0.5
         r = (1.0 - v) * (0.5 * T) - 0.5
         c0, r0 = dr.floor(c), dr.floor(r)
         fc, fr = c - c0, r - r0
-        c0, r0 = mi.Int32(c0), mi.Int32(r0)
-        out = []
-        for dc, dr_, w in ((0, 0, (1 - fc) * (1 - fr)), (1, 0, fc * (1 - fr)), (0, 1, (1 - fc) * fr),
-                           (1, 1, fc * fr)):
-            cc, rr = c0 + dc, r0 + dr_
-            ok = (cc >= 0) & (cc < T) & (rr >= 0) & (rr < T)
-            out.append((mi.UInt32(dr.clip(rr, 0, T - 1) * T + dr.clip(cc, 0, T - 1)), dr.select(ok, w, 0.0)))
-        return out
+        cb = dr.clip(mi.Int32(c0) + 1, 0, T)
+        rb = dr.clip(mi.Int32(r0) + 1, 0, T)
+        return rb, cb, ((1 - fc) * (1 - fr), fc * (1 - fr), (1 - fc) * fr, fc * fr)
 
     # ------------------------------------------------------------------- eval
+    def _block_index(self, probe, rb, cb):
+        """Index of the texel-block record (rb, cb) of *probe* (:func:`iblkit.ilf.tables.texel_blocks`)."""
+        return mi.UInt32((rb * (self.T + 1) + cb) * self.n_probes + probe)
+
+    def _radiance(self, corners, rb, cb, texel_w, active):
+        """Σ_probes w Σ_texels w' L: four records (one cache line each), RGB of their four texels."""
+        acc = mi.Spectrum(0.0)
+        for i, j, wp in corners:
+            k = self._block_index(j * self.ni + i, rb, cb) * 3
+            q0 = dr.gather(mi.Vector4f, self.blocks, k, active)
+            q1 = dr.gather(mi.Vector4f, self.blocks, k + 1, active)
+            q2 = dr.gather(mi.Vector4f, self.blocks, k + 2, active)
+            w0, w1, w2, w3 = (wp * w for w in texel_w)
+            acc += mi.Spectrum(w0 * q0.x + w1 * q0.w + w2 * q1.z + w3 * q2.y,
+                               w0 * q0.y + w1 * q1.x + w2 * q1.w + w3 * q2.z,
+                               w0 * q0.z + w1 * q1.y + w2 * q2.x + w3 * q2.w)
+        return acc
+
     def eval(self, p, d, camera_ray, active):
         dn = dr.dot(d, self.N)
         act = mi.Bool(active) & (dn > 1e-6)
@@ -272,19 +194,12 @@ class IlfLookup(LightLookup):
         T = self.T
         c = dr.clip((u + 1.0) * (0.5 * T) - 0.5, 0.0, T - 1.0)
         r = dr.clip((1.0 - v) * (0.5 * T) - 0.5, 0.0, T - 1.0)
-        c0 = dr.minimum(mi.Int32(c), T - 2)
-        r0 = dr.minimum(mi.Int32(r), T - 2)
+        c0 = dr.minimum(mi.Int32(c), max(T - 2, 0))
+        r0 = dr.minimum(mi.Int32(r), max(T - 2, 0))
         fc, fr = c - mi.Float(c0), r - mi.Float(r0)
-        texels = [(r0 * T + c0, (1 - fc) * (1 - fr)), (r0 * T + c0 + 1, fc * (1 - fr)),
-                  (r0 * T + T + c0, (1 - fc) * fr), (r0 * T + T + c0 + 1, fc * fr)]
-        acc = mi.Spectrum(0.0)
-        for i, j, wp in self._corners(a, b):
-            base = (j * self.ni + i) * (T * T)
-            for pix, wt in texels:
-                k = mi.UInt32(base + pix) * 3
-                acc += (wp * wt) * mi.Spectrum(dr.gather(mi.Float, self.rad, k, act),
-                                               dr.gather(mi.Float, self.rad, k + 1, act),
-                                               dr.gather(mi.Float, self.rad, k + 2, act))
+        texel_w = ((1 - fc) * (1 - fr), fc * (1 - fr), (1 - fc) * fr, fc * fr)
+        act &= dr.gather(mi.Float, self.occupied, mi.UInt32((r0 + 1) * (T + 1) + c0 + 1), act) > 0
+        acc = self._radiance(self._corners(a, b), r0 + 1, c0 + 1, texel_w, act)
         L = dr.select(act, acc, 0.0) * self.strength
         if self.outside == "clamp":
             return L
@@ -347,26 +262,30 @@ class IlfLookup(LightLookup):
         act = mi.Bool(active) & (sum(st[1] for st in sets) > 0)
         # pick a set and a probe with u1; what is left of u1 picks the pixel
         cum = mi.Float(0.0)
-        pick_i, pick_j = mi.Int32(0), mi.Int32(0)
-        foot = mi.Vector3f(p)
-        radius = mi.Float(0.0)
-        u_rest = mi.Float(u1)
-        for probes, share, q, R in sets:
+        pick, which = mi.Int32(0), mi.Int32(-1)
+        lo, width = mi.Float(0.0), mi.Float(1.0)
+        for n_set, (probes, share, q, R) in enumerate(sets):
             for i, j, w in probes:
                 ws = share * w
                 here = (u1 >= cum) & (u1 < cum + ws) & (ws > 0)
-                pick_i = dr.select(here, i, pick_i)
-                pick_j = dr.select(here, j, pick_j)
-                foot = dr.select(here, q, foot)
-                if R is not None:
-                    radius = dr.select(here, R, radius)
-                u_rest = dr.select(here, (u1 - cum) / dr.maximum(ws, 1e-12), u_rest)
+                pick = dr.select(here, j * self.ni + i, pick)
+                which = dr.select(here, n_set, which)
+                lo = dr.select(here, cum, lo)
+                width = dr.select(here, ws, width)
                 cum += ws
-        u_rest = dr.clip(u_rest, 0.0, 0.99999994)
-        base = mi.UInt32((pick_j * self.ni + pick_i) * (T * T))
+        u_rest = (u1 - lo) / dr.maximum(width, 1e-12)
+        foot = mi.Vector3f(p)
+        radius = mi.Float(0.0)
+        for n_set, (probes, share, q, R) in enumerate(sets):
+            foot = dr.select(which == n_set, q, foot)
+            if R is not None:
+                radius = dr.select(which == n_set, R, radius)
+        # the pixel: Walker's alias method on the probe's table (one record of (q, alias))
         n = T * T
-        idx = dr.binary_search(0, n - 1, lambda k: dr.gather(mi.Float, self.cdf, base + k, act) <= u_rest)
-        idx = dr.minimum(idx, n - 1)
+        x = dr.clip(u_rest, 0.0, 0.99999994) * n
+        k = dr.minimum(mi.UInt32(x), n - 1)
+        qa = dr.gather(mi.Vector2f, self.alias, mi.UInt32(pick) * n + k, act)
+        idx = dr.select(x - mi.Float(k) < qa.x, k, mi.UInt32(qa.y))
         col, row = mi.Float(idx % T), mi.Float(idx // T)
         # a tent around the texel centre in each axis: the density of (u, v) is then the bilinear
         # interpolation of the pixel probabilities, the same reconstruction eval uses
@@ -379,61 +298,88 @@ class IlfLookup(LightLookup):
         else:
             X = foot + self._dome_hit(foot, ell, radius) * ell
             d = dr.normalize(X - p)
-        pdf = self.pdf(p, d, act)
+        pdf = self._pdf(p, d, sets, act)
         return d, dr.select(act, pdf, 0.0)
 
     def pdf(self, p, d, active):
         if not self.importance:
             return mi.Float(0.0)
+        return self._pdf(p, d, self._probe_sets(p), mi.Bool(active))
+
+    def _pdf(self, p, d, sets, act):
+        """The density of :meth:`sample` at p along d, for the probe sets of p (module docstring)."""
         T = self.T
-        act = mi.Bool(active)
         total = mi.Float(0.0)
-        for probes, share, q, R in self._probe_sets(p):
+        for probes, share, q, R in sets:
             if R is None:
                 ell, jac = d, mi.Float(1.0)
             else:
                 # d from p ↔ ℓ from the set's foot through the same dome point X (area measure on the dome)
                 tp = self._dome_hit(p, d, R)
                 X = p + tp * d
-                nX = dr.normalize(X - self.O)
+                nX = (X - self.O) * (1.0 / R)             # X lies on the dome
                 v = X - q
                 r2 = dr.squared_norm(v)
                 ell = v * dr.rsqrt(r2)
-                jac = dr.abs(dr.dot(ell, nX)) / r2 * (tp * tp) / dr.maximum(dr.abs(dr.dot(d, nX)), 1e-8)
-            u, vv, in_fov = self._to_uv(ell)
+                jac = dr.abs(dr.dot(ell, nX)) * (tp * tp) / (r2 * dr.maximum(dr.abs(dr.dot(d, nX)), 1e-8))
+            u, vv, in_fov, inv_j = self._to_uv(ell, density=True)
             a_ = act & in_fov & (share > 0) & (u * u + vv * vv <= 1.0)
-            texels = self._texels(u, vv)
+            rb, cb, tw = self._texels(u, vv)
+            a_ &= dr.gather(mi.Float, self.occupied, mi.UInt32(rb * (T + 1) + cb), a_) > 0
             mix = mi.Float(0.0)
             for i, j, w in probes:
-                base = mi.UInt32((j * self.ni + i) * (T * T))
-                for pix, wt in texels:
-                    mix += w * wt * dr.gather(mi.Float, self.pmf, base + pix, a_ & (w > 0))
-            pdf_s = mix * (T * T / 4.0) / dr.maximum(self._jacobian(u, vv), 1e-12) * jac
+                pm = dr.gather(mi.Vector4f, self.block_pmf, self._block_index(j * self.ni + i, rb, cb), a_ & (w > 0))
+                mix += w * (tw[0] * pm.x + tw[1] * pm.y + tw[2] * pm.z + tw[3] * pm.w)
+            pdf_s = mix * (T * T / 4.0) * inv_j * jac
             total += dr.select(a_, share * pdf_s, 0.0)
         return total
 
 
-def _fill_from_nearest(tiles: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Tiles (n_j, n_i, T, T, 3) with every texel where *valid* is False set to its nearest valid texel."""
-    from scipy import ndimage
-    out = np.array(tiles, np.float32, copy=True)
-    nj, ni = valid.shape[:2]
-    if (valid == valid[:1, :1]).all():            # one field-of-view mask for every probe: index once
-        v = valid[0, 0]
-        if v.all() or not v.any():
-            return out if v.all() else out * 0.0
-        _, (yy, xx) = ndimage.distance_transform_edt(~v, return_indices=True)
-        return np.ascontiguousarray(out[:, :, yy, xx])
-    for j in range(nj):
-        for i in range(ni):
-            v = valid[j, i]
-            if v.all():
-                continue
-            if not v.any():
-                out[j, i] = 0.0
-                continue
-            _, (yy, xx) = ndimage.distance_transform_edt(~v, return_indices=True)
-            out[j, i] = out[j, i][yy, xx]
+_TABLES: dict = {}      # the last field's tables (a render per frame or per pass rebuilds none)
+
+
+def _field_tables(f: IncidentLightField) -> dict:
+    """The lookup's device tables and triangulated lights for *f*, cached for the last field seen
+    (keyed by a hash of its radiance, mask and geometry, so a changed field is never served stale)."""
+    mi, dr = _modules()
+    h = hashlib.blake2b(np.ascontiguousarray(f.mosaic).view(np.uint8), digest_size=16)
+    if f.mask is not None:
+        h.update(np.ascontiguousarray(f.mask).view(np.uint8))
+    h.update(repr((f.origin.tolist(), f.axis_i.tolist(), f.axis_j.tolist(), f.normal.tolist(), f.n_i, f.n_j,
+                   f.spacing, f.projection, f.fov_deg, f.optical_axis.tolist(), f.image_right.tolist(),
+                   f.image_up.tolist())).encode())
+    key = h.hexdigest()
+    if key in _TABLES:
+        return _TABLES[key]
+    n_probes = f.n_i * f.n_j
+    out = {}
+    T = f.tile
+    tiles = np.ascontiguousarray(f.tiles(), dtype=np.float32)          # (n_j, n_i, T, T, 3)
+    _, inside = f.local_directions()
+    valid = np.broadcast_to(inside, (f.n_j, f.n_i, T, T)).astype(np.float32)
+    if f.mask is not None:
+        valid = valid * f.mask.reshape(f.n_j, T, f.n_i, T).transpose(0, 2, 1, 3)
+    # texels without data (outside the field of view, masked) take their nearest recorded texel's
+    # value, so plain bilinear interpolation near the rim uses recorded light only
+    rad = fill_from_nearest(tiles, valid > 0).reshape(n_probes, T, T, 3)
+    # per-probe pixel probabilities, p ∝ mean(RGB) · Ω
+    om = f.solid_angles()
+    pw = (tiles.mean(axis=-1).astype(np.float64) * om * valid).reshape(n_probes, T * T)
+    tot = pw.sum(axis=1)
+    out["has_light"] = mi.Float((tot > 0).astype(np.float32))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pmf = np.where(tot[:, None] > 0, pw / tot[:, None], 0.0)
+    blocks = texel_blocks(rad, pmf.reshape(n_probes, T, T))
+    out["blocks"] = mi.Float(blocks[..., :12].ravel())                  # RGB records, 48 B
+    out["block_pmf"] = mi.Float(blocks[..., 12:].ravel())               # probability records, 16 B
+    # texel blocks no probe has light in (most of a field lit by small lamps): nothing to read there
+    out["occupied"] = mi.Float((blocks.reshape((T + 1) ** 2, -1) != 0).any(axis=1).astype(np.float32))
+    out["alias"] = mi.Float(alias_tables(pmf).ravel())
+    out["select_weight"] = float((np.einsum("jiyxc,yx->c", tiles, om.astype(np.float32))).mean())
+    out["points"] = pts = light_points(f)
+    out["unexplained"] = unexplained_power(f, [X for X, _ in pts])
+    _TABLES.clear()
+    _TABLES[key] = out
     return out
 
 
