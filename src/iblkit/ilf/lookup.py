@@ -69,7 +69,8 @@ class IlfLookup(LightLookup):
     """An incident light field as a light lookup (see the module docstring)."""
 
     def __init__(self, field: IncidentLightField, *, outside: str = "clamp", strength: float = 1.0,
-                 dome_radius: float | None = None, environment=None, importance: bool = True):
+                 dome_radius: float | None = None, environment=None, importance: bool = True,
+                 proxy_scene=None, environment_power: float | None = None):
         mi, dr = _modules()
         f = self.field = field
         self.outside = outside
@@ -93,10 +94,22 @@ class IlfLookup(LightLookup):
         self.unexplained_power = unexplained
         self.lights = [(X, (1.0 - self.vertical_share) * w / sum(w_ for _, w_ in pts),
                         float(np.linalg.norm(X - f.origin))) for X, w in pts]
+        # auxiliary geometry the field is mapped onto (eval): a given dome, a proxy mesh, or none
+        self.proxy_scene = proxy_scene
+        self.aux = "proxy" if proxy_scene is not None else ("dome" if dome_radius is not None else None)
+        self.aux_radius = dome_radius
         if dome_radius is None and pts:
+            # sampling re-aims through a dome at the lights' distance even where eval has no dome
             dome_radius = float(sum(w * np.linalg.norm(X - f.origin) for X, w in pts) / sum(w for _, w in pts))
         self.dome_radius = dome_radius
         self.env = environment
+        # outside = environment: the share of samples drawn from the map, by power (the map's Σ L̄ Ω over
+        # the sphere against a mean probe's Σ L̄ Ω), kept within [0.1, 0.9] so neither strategy starves
+        self.env_share = 0.0
+        if environment is not None and outside == "environment":
+            p_map = float(environment_power) if environment_power is not None else 1.0
+            p_field = tab["mean_probe_power"]
+            self.env_share = float(np.clip(p_map / max(p_map + p_field, 1e-30), 0.1, 0.9))
         self.importance = bool(importance)     # False: found by BSDF sampling only (a baseline)
         self.nbytes = 4 * (dr.width(self.blocks) + dr.width(self.block_pmf) + dr.width(self.alias))
 
@@ -184,29 +197,63 @@ class IlfLookup(LightLookup):
                                w0 * q0.z + w1 * q1.y + w2 * q2.x + w3 * q2.w)
         return acc
 
-    def eval(self, p, d, camera_ray, active):
-        dn = dr.dot(d, self.N)
-        act = mi.Bool(active) & (dn > 1e-6)
-        t = dr.dot(self.O - p, self.N) / dr.select(act, dn, 1.0)
-        a, b = self._grid_coords(p + t * d)
-        u, v, in_fov = self._to_uv(d)
-        act &= in_fov
+    def _eval_texels(self, u, v):
+        """eval's texel block (record row, column) around (u, v), clamped to the tile, and its weights."""
         T = self.T
         c = dr.clip((u + 1.0) * (0.5 * T) - 0.5, 0.0, T - 1.0)
         r = dr.clip((1.0 - v) * (0.5 * T) - 0.5, 0.0, T - 1.0)
         c0 = dr.minimum(mi.Int32(c), max(T - 2, 0))
         r0 = dr.minimum(mi.Int32(r), max(T - 2, 0))
         fc, fr = c - mi.Float(c0), r - mi.Float(r0)
-        texel_w = ((1 - fc) * (1 - fr), fc * (1 - fr), (1 - fc) * fr, fc * fr)
-        act &= dr.gather(mi.Float, self.occupied, mi.UInt32((r0 + 1) * (T + 1) + c0 + 1), act) > 0
-        acc = self._radiance(self._corners(a, b), r0 + 1, c0 + 1, texel_w, act)
+        return r0 + 1, c0 + 1, ((1 - fc) * (1 - fr), fc * (1 - fr), (1 - fc) * fr, fc * fr)
+
+    def _occupied(self, rb, cb, active):
+        return dr.gather(mi.Float, self.occupied, mi.UInt32(rb * (self.T + 1) + cb), active) > 0
+
+    def _probe_position(self, i, j):
+        return (self.O + self.Ai * ((mi.Float(i) - (self.ni - 1) * 0.5) * self.si)
+                + self.Aj * ((mi.Float(j) - (self.nj - 1) * 0.5) * self.sj))
+
+    def _aux_point(self, p, d, active):
+        """Where p + t d meets the auxiliary geometry (the dome, or the proxy mesh), and whether it does."""
+        if self.proxy_scene is not None:
+            pi = self.proxy_scene.ray_intersect_preliminary(mi.Ray3f(p, d), coherent=False, active=active)
+            return p + pi.t * d, active & pi.is_valid()
+        return p + self._dome_hit(p, d, self.aux_radius) * d, mi.Bool(active)
+
+    def eval(self, p, d, camera_ray, active):
+        dn = dr.dot(d, self.N)
+        act = mi.Bool(active) & (dn > 1e-6)
+        t = dr.dot(self.O - p, self.N) / dr.select(act, dn, 1.0)
+        a, b = self._grid_coords(p + t * d)
+        corners = self._corners(a, b)
+        if self.aux is None:
+            # the plane lookup: every probe along the ray's own direction
+            u, v, in_fov = self._to_uv(d)
+            act &= in_fov
+            rb, cb, tw = self._eval_texels(u, v)
+            act &= self._occupied(rb, cb, act)
+            acc = self._radiance(corners, rb, cb, tw, act)
+        else:
+            # mapped onto auxiliary geometry (the chapter's Fig. 6.27): the ray meets it at X, and each
+            # of the four probes is read along its own direction to X (where the ray misses it: d)
+            X, hit = self._aux_point(p, d, act)
+            acc = mi.Spectrum(0.0)
+            for i, j, wp in corners:
+                ell = dr.select(hit, dr.normalize(X - self._probe_position(i, j)), d)
+                u, v, ok = self._to_uv(ell)
+                ok &= act & (dr.dot(ell, self.N) > 0)
+                rb, cb, tw = self._eval_texels(u, v)
+                ok &= self._occupied(rb, cb, ok)
+                acc += dr.select(ok, self._radiance([(i, j, wp)], rb, cb, tw, ok), 0.0)
         L = dr.select(act, acc, 0.0) * self.strength
         if self.outside == "clamp":
             return L
         e = dr.maximum(dr.maximum(dr.maximum(-a, a - (self.ni - 1)), dr.maximum(-b, b - (self.nj - 1))), 0.0)
         if self.outside == "black":
             return dr.select(e <= 0.5, L, 0.0)
-        w_ilf = dr.clip(1.0 - e, 0.0, 1.0)
+        # past the grid the map fades in; rays going down through the plane's side see only the map
+        w_ilf = dr.select(dn > 1e-6, dr.clip(1.0 - e, 0.0, 1.0), 0.0)
         return w_ilf * L + (1.0 - w_ilf) * self._env_eval(d, mi.Bool(active) & (w_ilf < 1.0))
 
     def _env_eval(self, d, active):
@@ -257,6 +304,32 @@ class IlfLookup(LightLookup):
     def sample(self, p, u1, u2, active):
         if not self.importance:
             return mi.Vector3f(0.0, 0.0, 1.0), mi.Float(0.0)
+        q = self.env_share
+        if q <= 0.0:
+            d, act, sets = self._sample_field(p, u1, u2, active)
+            return d, dr.select(act, self._pdf(p, d, sets, act), 0.0)
+        # outside = environment: a one-sample mixture of the field's sampling and the distant map's own
+        # (Mitsuba's envmap importance sampling), pdf = (1 − q) pdf_field + q pdf_map
+        use_env = u1 < q
+        d_f, act_f, sets = self._sample_field(p, dr.clip((u1 - q) / (1.0 - q), 0.0, 0.99999994), u2,
+                                              mi.Bool(active) & ~use_env)
+        it = dr.zeros(mi.Interaction3f)
+        it.p = p
+        ds, _ = self.env.sample_direction(it, u2, mi.Bool(active) & use_env)
+        d = dr.select(use_env, ds.d, d_f)
+        act = mi.Bool(active) & dr.select(use_env, ds.pdf > 0, act_f)
+        pdf = (1.0 - q) * self._pdf(p, d, sets, act) + q * self._env_pdf(d, act)
+        return d, dr.select(act, pdf, 0.0)
+
+    def _env_pdf(self, d, active):
+        """The distant map's own sampling density (solid angle) along d."""
+        it = dr.zeros(mi.Interaction3f)
+        ds = dr.zeros(mi.DirectionSample3f)
+        ds.d = d
+        return self.env.pdf_direction(it, ds, active)
+
+    def _sample_field(self, p, u1, u2, active):
+        """A direction drawn from the probes' own distributions (module docstring): (d, valid, sets)."""
         T = self.T
         sets = self._probe_sets(p)
         act = mi.Bool(active) & (sum(st[1] for st in sets) > 0)
@@ -298,13 +371,16 @@ class IlfLookup(LightLookup):
         else:
             X = foot + self._dome_hit(foot, ell, radius) * ell
             d = dr.normalize(X - p)
-        pdf = self._pdf(p, d, sets, act)
-        return d, dr.select(act, pdf, 0.0)
+        return d, act, sets
 
     def pdf(self, p, d, active):
         if not self.importance:
             return mi.Float(0.0)
-        return self._pdf(p, d, self._probe_sets(p), mi.Bool(active))
+        pdf = self._pdf(p, d, self._probe_sets(p), mi.Bool(active))
+        if self.env_share <= 0.0:
+            return pdf
+        q = self.env_share
+        return (1.0 - q) * pdf + q * self._env_pdf(d, mi.Bool(active))
 
     def _pdf(self, p, d, sets, act):
         """The density of :meth:`sample` at p along d, for the probe sets of p (module docstring)."""
@@ -376,6 +452,7 @@ def _field_tables(f: IncidentLightField) -> dict:
     out["occupied"] = mi.Float((blocks.reshape((T + 1) ** 2, -1) != 0).any(axis=1).astype(np.float32))
     out["alias"] = mi.Float(alias_tables(pmf).ravel())
     out["select_weight"] = float((np.einsum("jiyxc,yx->c", tiles, om.astype(np.float32))).mean())
+    out["mean_probe_power"] = float(tot.mean())
     out["points"] = pts = light_points(f)
     out["unexplained"] = unexplained_power(f, [X for X, _ in pts])
     _TABLES.clear()
@@ -399,19 +476,35 @@ def _load_environment(env_map: dict):
     bmp = to_mitsuba_bitmap(img, mapping, conv, env_map.get("resolution"))
     T = np.eye(4)
     T[:3, :3] = np.asarray(env_map["rotation"], np.float64)
-    return mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(bmp)),
-                         "scale": env_map["strength"], "to_world": mi.ScalarTransform4f(T.tolist())})
+    emitter = mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(bmp)),
+                            "scale": env_map["strength"], "to_world": mi.ScalarTransform4f(T.tolist())})
+    # Σ L̄ Ω over the sphere of the lat-long bitmap (rows of equal θ steps: Ω ∝ sin θ)
+    b = np.asarray(bmp, np.float64)[..., :3].mean(axis=-1)
+    H, W = b.shape
+    sin_t = np.sin((np.arange(H) + 0.5) / H * np.pi)
+    power = float((b * sin_t[:, None]).sum() * (np.pi / H) * (2 * np.pi / W) * env_map["strength"])
+    return emitter, power
 
 
 def lookups(env: dict, spec: dict) -> list:
     """The factory named in :data:`iblkit.render.lookup.ENVIRONMENT_KINDS` for ``"ilf"`` environments."""
     from iblkit.ilf.manifest import read_ilf
-    if env.get("proxy") is not None:
-        raise IblkitError("an ILF mapped onto a proxy mesh is not supported yet; the plane lookup "
-                          "(optionally with a dome_radius) is", path=env["ilf"],
-                          hint="drop environment.proxy, or give environment.dome_radius")
     field = env["ilf"] if isinstance(env["ilf"], IncidentLightField) else read_ilf(env["ilf"])
-    emitter = _load_environment(env["map"]) if env.get("map") else None
+    emitter, power = _load_environment(env["map"]) if env.get("map") else (None, None)
     importance = (spec.get("render") or {}).get("env_sampling", "importance") == "importance"
+    scene = proxy_scene(env["proxy"], field) if env.get("proxy") is not None else None
     return [IlfLookup(field, outside=env["outside"], strength=env["strength"], dome_radius=env.get("dome_radius"),
-                      environment=emitter, importance=importance)]
+                      environment=emitter, importance=importance, proxy_scene=scene, environment_power=power)]
+
+
+def proxy_scene(path, field: IncidentLightField):
+    """The proxy mesh (OBJ or PLY, world frame, metres; open or closed) as a Mitsuba scene of its own, so
+    it never occludes the local scene. It must reach above the field's plane."""
+    from iblkit.fiatlux.proxy import Proxy, read_mesh_triangles
+    from iblkit.fiatlux.raycast import proxy_scene as _scene
+    V, F = read_mesh_triangles(path)
+    if not np.any((V - field.origin) @ field.normal > 0):
+        raise IblkitError("the proxy mesh lies wholly below the light field's plane: no ray leaving the local "
+                          "scene upward can meet it", path=path,
+                          hint="give the room's model in the world frame (metres, +Y up)")
+    return _scene(Proxy(V, F, str(path)))
