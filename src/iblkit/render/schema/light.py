@@ -84,6 +84,8 @@ def _ilf(e, base, src) -> dict:
         out["dome_radius"] = num(e["dome_radius"], "environment.dome_radius", src, lo=0, lo_open=True)
     if "proxy" in e:
         out["proxy"] = resolve(e["proxy"], base, "environment.proxy", src, what="proxy mesh")
+        if Path(out["proxy"]).suffix.lower() not in (".obj", ".ply"):
+            raise _err("must be an .obj or .ply mesh", "environment.proxy", src)
     if out["outside"] == "environment":
         if "file" not in e:
             raise _err("outside = 'environment' needs a distant map 'file' to fade in", "environment.file", src)
