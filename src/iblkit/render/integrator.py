@@ -217,9 +217,7 @@ def _make_class(mi_module):
                     else:
                         escaped_lk = escaped
                     Le = lk.eval(seg_o, ray.d, camera_ray, escaped_lk)
-                    # the lookup's density only where it gives light (a positional lookup's pdf is dear)
-                    pdf_lk = lk.pdf(seg_o, ray.d, escaped_lk & ~prev_delta & dr.any(Le != 0.0))
-                    w_lk = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, pdf_lk))
+                    w_lk = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, lk.pdf(seg_o, ray.d, escaped)))
                     L += dr.select(escaped_lk, beta * w_lk * Le, 0.0)
 
                 if dr.hint(use_cm, mode="scalar"):
