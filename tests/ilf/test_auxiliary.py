@@ -139,6 +139,9 @@ def test_proxy_through_the_scene_file(tmp_path):
     want = 0.5 * (1 + (c[None, :] / s + 1.5) + 2 * (c[:, None] / s + 1.5))
     assert np.allclose(r.image[..., 0].mean(), want.mean(), rtol=0.02)
     assert np.allclose(r.image[..., 0], want, rtol=0.08)
+    scene["environment"]["proxy"] = str(_box(tmp_path / "room.txt", 2.0))
+    with pytest.raises(IblkitError, match="must be an .obj or .ply mesh"):
+        render(scene, spp=4, seed=2, aovs=())
     _quad(tmp_path / "low.obj", -0.5, 2.0)
     scene["environment"]["proxy"] = str(tmp_path / "low.obj")
     with pytest.raises(IblkitError, match="below the light field's plane"):
