@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 
 import numpy as np
 
@@ -70,7 +71,8 @@ class IlfLookup(LightLookup):
 
     def __init__(self, field: IncidentLightField, *, outside: str = "clamp", strength: float = 1.0,
                  dome_radius: float | None = None, environment=None, importance: bool = True,
-                 proxy_scene=None, environment_power: float | None = None):
+                 proxy_scene=None, environment_power: float | None = None, focus: bool = True,
+                 captured_scene=None):
         mi, dr = _modules()
         f = self.field = field
         self.outside = outside
@@ -96,7 +98,10 @@ class IlfLookup(LightLookup):
                         float(np.linalg.norm(X - f.origin))) for X, w in pts]
         # auxiliary geometry the field is mapped onto (eval): a given dome, a proxy mesh, or none
         self.proxy_scene = proxy_scene
+        self.captured_scene = captured_scene     # geometry present at capture (its shadow is in the field)
         self.aux = "proxy" if proxy_scene is not None else ("dome" if dome_radius is not None else None)
+        self.focus = bool(focus) and bool(pts) and self.aux is None
+        self.focus_tan2 = math.tan(2.5 * math.radians(f.fov_deg) / f.tile) ** 2
         self.aux_radius = dome_radius
         if dome_radius is None and pts:
             # sampling re-aims through a dome at the lights' distance even where eval has no dome
@@ -221,13 +226,70 @@ class IlfLookup(LightLookup):
             return p + pi.t * d, active & pi.is_valid()
         return p + self._dome_hit(p, d, self.aux_radius) * d, mi.Bool(active)
 
+    def _same_occlusion(self, p, X, near, corners, active):
+        """Weights kept only for probes whose segment to X meets the captured geometry (a card: its
+        shadow is in the recorded light) as p's own segment does, renormalised (all four where none
+        agrees): across a captured occluder's shadow edge the probes on the other side of it saw
+        other light."""
+        def blocked(o, act):
+            if isinstance(self.captured_scene, list):
+                return _segment_hits(self.captured_scene, o, X, act)
+            v = X - o
+            dist = dr.norm(v)
+            return self.captured_scene.ray_test(mi.Ray3f(o, v / dist, dist * 0.999), act)
+        act = active & near
+        hit_p = blocked(p, act)
+        ws = [dr.select(blocked(self._probe_position(i, j), act) == hit_p, w, 0.0) for i, j, w in corners]
+        tot = ws[0] + ws[1] + ws[2] + ws[3]
+        keep = act & (tot > 0)
+        inv = dr.rcp(dr.maximum(tot, 1e-12))
+        return [(i, j, dr.select(keep, w * inv, w0)) for (i, j, w0), w in zip(corners, ws)]
+
+    def _light_focus(self, p, d, active):
+        """For rays passing within what the probes resolve of a triangulated light X_L (2.5 pixels, seen
+        from p): the point at the light's distance along the ray, and (in self._focus_foot) the foot of
+        the line from X_L through p on the plane."""
+        X, near, foot = mi.Vector3f(p), mi.Bool(False), mi.Vector3f(p)
+        for XL, _, _ in self.lights:
+            v = mi.Vector3f(*(float(c) for c in XL)) - p
+            r2 = dr.squared_norm(v)
+            tc = dr.dot(v, d)
+            here = active & ~near & (tc > 0) & (r2 - tc * tc < self.focus_tan2 * r2)
+            X = dr.select(here, p + dr.sqrt(r2) * d, X)
+            m = v * dr.rsqrt(r2)
+            h = dr.dot(p - self.O, self.N) / dr.maximum(dr.dot(m, self.N), 1e-4)
+            foot = dr.select(here, p - h * m, foot)
+            near |= here
+        self._focus_foot = foot
+        return X, near
+
     def eval(self, p, d, camera_ray, active):
         dn = dr.dot(d, self.N)
         act = mi.Bool(active) & (dn > 1e-6)
         t = dr.dot(self.O - p, self.N) / dr.select(act, dn, 1.0)
         a, b = self._grid_coords(p + t * d)
         corners = self._corners(a, b)
-        if self.aux is None:
+        if self.focus:
+            X, near = self._light_focus(p, d, act)
+        if self.aux is None and self.focus:
+            # depth-corrected at a compact light the probes triangulated (its image spans fewer pixels
+            # than the probes' parallax moves it): each probe read toward the ray's point at the light's
+            # depth, weighted at the foot of the line from the light through p (fixed across the light's
+            # image, so the probes' differently pixelated images of it are not mixed by direction)
+            acc = mi.Spectrum(0.0)
+            fc = self._corners(*self._grid_coords(self._focus_foot))
+            fc = [(dr.select(near, fi, i), dr.select(near, fj, j), dr.select(near, fw, wp))
+                  for (i, j, wp), (fi, fj, fw) in zip(corners, fc)]
+            if self.captured_scene is not None:
+                fc = self._same_occlusion(p, X, near, fc, act)
+            for ii, jj, ww in fc:
+                ell = dr.select(near, dr.normalize(X - self._probe_position(ii, jj)), d)
+                u, v, ok = self._to_uv(ell)
+                ok &= act & (dr.dot(ell, self.N) > 0)
+                rb, cb, tw = self._eval_texels(u, v)
+                ok &= self._occupied(rb, cb, ok)
+                acc += dr.select(ok, self._radiance([(ii, jj, ww)], rb, cb, tw, ok), 0.0)
+        elif self.aux is None:
             # the plane lookup: every probe along the ray's own direction
             u, v, in_fov = self._to_uv(d)
             act &= in_fov
@@ -494,7 +556,64 @@ def lookups(env: dict, spec: dict) -> list:
     importance = (spec.get("render") or {}).get("env_sampling", "importance") == "importance"
     scene = proxy_scene(env["proxy"], field) if env.get("proxy") is not None else None
     return [IlfLookup(field, outside=env["outside"], strength=env["strength"], dome_radius=env.get("dome_radius"),
-                      environment=emitter, importance=importance, proxy_scene=scene, environment_power=power)]
+                      environment=emitter, importance=importance, proxy_scene=scene, environment_power=power,
+                      captured_scene=captured_scene(spec.get("objects") or []))]
+
+
+def _segment_hits(triangles, o, X, active):
+    """Whether the segment o → X crosses any of *triangles* [(v0, e1, e2)] (Möller & Trumbore 1997)."""
+    d = X - o
+    hit = mi.Bool(False)
+    for v0, e1, e2 in triangles:
+        pv = dr.cross(d, e2)
+        det = dr.dot(e1, pv)
+        inv = dr.rcp(dr.select(dr.abs(det) > 1e-12, det, 1.0))
+        tv = o - v0
+        u = dr.dot(tv, pv) * inv
+        qv = dr.cross(tv, e1)
+        v = dr.dot(d, qv) * inv
+        t = dr.dot(e2, qv) * inv
+        hit |= (dr.abs(det) > 1e-12) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-4) & (t < 0.999)
+    return active & hit
+
+
+#: captured meshes up to this many triangles are tested inline (Möller–Trumbore); larger ones by Mitsuba
+INLINE_TRIANGLES = 32
+
+
+def captured_scene(objects: list):
+    """The scene objects marked ``captured`` (meshes and polygons): a list of triangles (v0, e1, e2) when
+    small, else a Mitsuba scene of their own; None without any."""
+    from iblkit.fiatlux.proxy import Proxy, read_mesh_triangles
+    from iblkit.fiatlux.raycast import proxy_scene as _scene
+    Vs, Fs, n = [], [], 0
+    for o in objects:
+        if not o.get("captured"):
+            continue
+        g = o.get("mesh")
+        if isinstance(g, dict) and "vertices" in g:
+            V, F = np.asarray(g["vertices"], np.float64).reshape(-1, 3), np.asarray(g["faces"], np.int64).reshape(-1, 3)
+        elif isinstance(g, (str, os.PathLike)):
+            V, F = read_mesh_triangles(g)
+        elif o.get("polygon") is not None:
+            V = np.asarray(o["polygon"], np.float64).reshape(-1, 3)
+            F = np.array([(0, k, k + 1) for k in range(1, len(V) - 1)], np.int64)
+        else:
+            continue
+        if o.get("transform") is not None:
+            M = np.asarray(o["transform"], np.float64)
+            V = V @ M[:3, :3].T + M[:3, 3]
+        Vs.append(V)
+        Fs.append(F + n)
+        n += len(V)
+    if not Vs:
+        return None
+    V, F = np.concatenate(Vs), np.concatenate(Fs)
+    if len(F) <= INLINE_TRIANGLES:
+        mi, dr = _modules()
+        v3 = lambda a: mi.Vector3f(*(float(x) for x in a))    # noqa: E731
+        return [(v3(V[a]), v3(V[b] - V[a]), v3(V[c] - V[a])) for a, b, c in F]
+    return _scene(Proxy(V, F))
 
 
 def proxy_scene(path, field: IncidentLightField):
