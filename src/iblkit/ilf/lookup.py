@@ -226,20 +226,23 @@ class IlfLookup(LightLookup):
             return p + pi.t * d, active & pi.is_valid()
         return p + self._dome_hit(p, d, self.aux_radius) * d, mi.Bool(active)
 
-    def _same_occlusion(self, p, X, near, corners, active):
-        """Weights kept only for probes whose segment to X meets the captured geometry (a card: its
-        shadow is in the recorded light) as p's own segment does, renormalised (all four where none
-        agrees): across a captured occluder's shadow edge the probes on the other side of it saw
-        other light."""
-        def blocked(o, act):
+    def _same_occlusion(self, p, X, foot, near, corners, active):
+        """Weights kept only for probes whose ray toward the light (x_k + (X − q_L)) meets the captured
+        geometry (a card: its shadow is in the recorded light) as p's own segment p → X does,
+        renormalised (all four where none agrees): across a captured occluder's shadow edge the probes
+        on the other side of it saw other light."""
+        def blocked(o, target, act):
             if isinstance(self.captured_scene, list):
-                return _segment_hits(self.captured_scene, o, X, act)
-            v = X - o
+                return _segment_hits(self.captured_scene, o, target, act)
+            v = target - o
             dist = dr.norm(v)
             return self.captured_scene.ray_test(mi.Ray3f(o, v / dist, dist * 0.999), act)
         act = active & near
-        hit_p = blocked(p, act)
-        ws = [dr.select(blocked(self._probe_position(i, j), act) == hit_p, w, 0.0) for i, j, w in corners]
+        hit_p = blocked(p, X, act)
+        ws = []
+        for i, j, w in corners:
+            xk = self._probe_position(i, j)
+            ws.append(dr.select(blocked(xk, X + (xk - foot), act) == hit_p, w, 0.0))
         tot = ws[0] + ws[1] + ws[2] + ws[3]
         keep = act & (tot > 0)
         inv = dr.rcp(dr.maximum(tot, 1e-12))
@@ -247,21 +250,20 @@ class IlfLookup(LightLookup):
 
     def _light_focus(self, p, d, active):
         """For rays passing within what the probes resolve of a triangulated light X_L (2.5 pixels, seen
-        from p): the point at the light's distance along the ray, and (in self._focus_foot) the foot of
-        the line from X_L through p on the plane."""
+        from p): where the ray meets the light's dome (radius |X_L − origin|, as sampling uses), whether
+        it is near a light, and the foot on the plane of the line from X_L through p."""
         X, near, foot = mi.Vector3f(p), mi.Bool(False), mi.Vector3f(p)
-        for XL, _, _ in self.lights:
+        for XL, _, R in self.lights:
             v = mi.Vector3f(*(float(c) for c in XL)) - p
             r2 = dr.squared_norm(v)
             tc = dr.dot(v, d)
             here = active & ~near & (tc > 0) & (r2 - tc * tc < self.focus_tan2 * r2)
-            X = dr.select(here, p + dr.sqrt(r2) * d, X)
+            X = dr.select(here, p + self._dome_hit(p, d, R) * d, X)
             m = v * dr.rsqrt(r2)
             h = dr.dot(p - self.O, self.N) / dr.maximum(dr.dot(m, self.N), 1e-4)
             foot = dr.select(here, p - h * m, foot)
             near |= here
-        self._focus_foot = foot
-        return X, near
+        return X, near, foot
 
     def eval(self, p, d, camera_ray, active):
         dn = dr.dot(d, self.N)
@@ -269,26 +271,23 @@ class IlfLookup(LightLookup):
         t = dr.dot(self.O - p, self.N) / dr.select(act, dn, 1.0)
         a, b = self._grid_coords(p + t * d)
         corners = self._corners(a, b)
-        if self.focus:
-            X, near = self._light_focus(p, d, act)
         if self.aux is None and self.focus:
             # depth-corrected at a compact light the probes triangulated (its image spans fewer pixels
-            # than the probes' parallax moves it): each probe read toward the ray's point at the light's
-            # depth, weighted at the foot of the line from the light through p (fixed across the light's
-            # image, so the probes' differently pixelated images of it are not mixed by direction)
-            acc = mi.Spectrum(0.0)
-            fc = self._corners(*self._grid_coords(self._focus_foot))
+            # than the probes' parallax moves it): the ray meets the light's dome at X; the four probes
+            # around the foot q_L of the line from the light through p are read along q_L → X, with
+            # weights fixed at q_L across the light's image (the sampling's own geometry, below)
+            X, near, foot = self._light_focus(p, d, act)
+            fc = self._corners(*self._grid_coords(foot))
             fc = [(dr.select(near, fi, i), dr.select(near, fj, j), dr.select(near, fw, wp))
                   for (i, j, wp), (fi, fj, fw) in zip(corners, fc)]
+            ell = dr.select(near, dr.normalize(X - foot), d)
             if self.captured_scene is not None:
-                fc = self._same_occlusion(p, X, near, fc, act)
-            for ii, jj, ww in fc:
-                ell = dr.select(near, dr.normalize(X - self._probe_position(ii, jj)), d)
-                u, v, ok = self._to_uv(ell)
-                ok &= act & (dr.dot(ell, self.N) > 0)
-                rb, cb, tw = self._eval_texels(u, v)
-                ok &= self._occupied(rb, cb, ok)
-                acc += dr.select(ok, self._radiance([(ii, jj, ww)], rb, cb, tw, ok), 0.0)
+                fc = self._same_occlusion(p, X, foot, near, fc, act)
+            u, v, in_fov = self._to_uv(ell)
+            act &= in_fov & (dr.dot(ell, self.N) > 0)
+            rb, cb, tw = self._eval_texels(u, v)
+            act &= self._occupied(rb, cb, act)
+            acc = self._radiance(fc, rb, cb, tw, act)
         elif self.aux is None:
             # the plane lookup: every probe along the ray's own direction
             u, v, in_fov = self._to_uv(d)
@@ -560,20 +559,22 @@ def lookups(env: dict, spec: dict) -> list:
                       captured_scene=captured_scene(spec.get("objects") or []))]
 
 
-def _segment_hits(triangles, o, X, active):
-    """Whether the segment o → X crosses any of *triangles* [(v0, e1, e2)] (Möller & Trumbore 1997)."""
+def _segment_hits(planes, o, X, active):
+    """Whether the segment o → X crosses any of the captured triangles, grouped by plane:
+    [(n, n·v0, [(v0, a_u, a_v)])] with P − v0 = u e1 + v e2 ⇔ u = (P − v0)·a_u, v = (P − v0)·a_v
+    (a_u, a_v the dual basis of the edges e1, e2 in the plane): one plane crossing per plane, then
+    two dot products per triangle."""
     d = X - o
     hit = mi.Bool(False)
-    for v0, e1, e2 in triangles:
-        pv = dr.cross(d, e2)
-        det = dr.dot(e1, pv)
-        inv = dr.rcp(dr.select(dr.abs(det) > 1e-12, det, 1.0))
-        tv = o - v0
-        u = dr.dot(tv, pv) * inv
-        qv = dr.cross(tv, e1)
-        v = dr.dot(d, qv) * inv
-        t = dr.dot(e2, qv) * inv
-        hit |= (dr.abs(det) > 1e-12) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-4) & (t < 0.999)
+    for n, c, tris in planes:
+        dn = dr.dot(d, n)
+        t = (c - dr.dot(o, n)) / dr.select(dr.abs(dn) > 1e-12, dn, 1.0)
+        P = o + t * d
+        crosses = (dr.abs(dn) > 1e-12) & (t > 1e-4) & (t < 0.999)
+        for v0, au, av in tris:
+            w = P - v0
+            u, v = dr.dot(w, au), dr.dot(w, av)
+            hit |= crosses & (u >= 0) & (v >= 0) & (u + v <= 1)
     return active & hit
 
 
@@ -610,10 +611,29 @@ def captured_scene(objects: list):
         return None
     V, F = np.concatenate(Vs), np.concatenate(Fs)
     if len(F) <= INLINE_TRIANGLES:
-        mi, dr = _modules()
-        v3 = lambda a: mi.Vector3f(*(float(x) for x in a))    # noqa: E731
-        return [(v3(V[a]), v3(V[b] - V[a]), v3(V[c] - V[a])) for a, b, c in F]
+        return _triangle_planes(V, F)
     return _scene(Proxy(V, F))
+
+
+def _triangle_planes(V, F):
+    """Triangles grouped by the plane they lie in, for :func:`_segment_hits` (degenerate ones dropped)."""
+    mi, dr = _modules()
+    v3 = lambda a: mi.Vector3f(*(float(x) for x in a))    # noqa: E731
+    groups: dict = {}
+    for a, b, c in F:
+        v0, e1, e2 = V[a], V[b] - V[a], V[c] - V[a]
+        n = np.cross(e1, e2)
+        ln = np.linalg.norm(n)
+        if ln < 1e-12:
+            continue
+        n /= ln
+        if n[np.argmax(np.abs(n))] < 0:
+            n = -n
+        key = tuple(np.round(np.append(n, n @ v0), 6))
+        au = np.cross(e2, n) / (e1 @ np.cross(e2, n))
+        av = np.cross(n, e1) / (e2 @ np.cross(n, e1))
+        groups.setdefault(key, (n, float(n @ v0), []))[2].append((v3(v0), v3(au), v3(av)))
+    return [(v3(n), c, tris) for n, c, tris in groups.values()]
 
 
 def proxy_scene(path, field: IncidentLightField):
