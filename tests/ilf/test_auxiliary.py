@@ -80,7 +80,8 @@ def test_a_proxy_at_the_true_surface_reads_the_light_it_sent(tmp_path):
     the ceiling point the ray meets, so eval = f(X) up to the pixels' interpolation; the plane lookup
     (parallel rays from probes 8 cm apart, stripes 40 cm wide) is several times worse."""
     mi, dr = _mi()
-    from iblkit.ilf.lookup import IlfLookup, proxy_scene
+    from iblkit.ilf.geometry import proxy_scene
+    from iblkit.ilf.lookup import IlfLookup
     f = ceiling_field()
     p, d = _rays(4000)
     X = p + ((H - p[:, 1]) / d[:, 1])[:, None] * d
@@ -99,7 +100,8 @@ def test_a_far_proxy_is_the_plane_lookup_and_a_sphere_mesh_is_the_dome(tmp_path)
     """A box 1 km away leaves every probe's direction the ray's own (the plane lookup); a finely
     tessellated sphere of radius R gives what dome_radius = R gives."""
     mi, dr = _mi()
-    from iblkit.ilf.lookup import IlfLookup, proxy_scene
+    from iblkit.ilf.geometry import proxy_scene
+    from iblkit.ilf.lookup import IlfLookup
     f = ceiling_field(n=5, tile=32)
     p, d = _rays(3000, seed=5)
     args = (_vec(mi, p), _vec(mi, d), mi.Bool(False), mi.Bool(True))

@@ -122,7 +122,8 @@ def test_across_a_captured_cards_shadow_edge_only_probes_on_ps_side_are_blended(
     """A card below the lamp (captured: its shadow is in the field) casts an edge across the plane;
     at points above the plane near the edge, interpolating only the probes whose segment to the lamp
     meets the card as p's does follows the exact penumbra closer than blending all four."""
-    from iblkit.ilf.lookup import IlfLookup, captured_scene
+    from iblkit.ilf.geometry import captured_scene
+    from iblkit.ilf.lookup import IlfLookup
     f = lamp_field(card=True)
     tri = captured_scene([{"captured": True, "polygon": CARD.tolist()}])
     aware, blind = IlfLookup(f, captured_scene=tri), IlfLookup(f)

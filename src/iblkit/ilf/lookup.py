@@ -13,8 +13,23 @@ observed rays of the same direction"), ``black`` (beyond half a spacing past
 the edge probes), or ``environment`` (a distant map faded in over one spacing:
 w_ILF = 1 − e, e = the distance past the edge in spacings).
 
+Compact lights (lamps smaller than a probe pixel) need more than that: above the plane, four
+probes' images of the lamp, each pixelated differently and blended with weights that change
+across the lamp's image, give its irradiance with ripples at the probe spacing (up to ~9 % low on
+ilf-dev's objects; ``tests/ilf/test_focus.py``). So a ray passing within 2.5 pixels of a
+triangulated light X_L is read depth-corrected at the light (Gortler et al. 1996, the Lumigraph's
+depth correction; Isaksen et al. 2000): it meets the light's dome (radius |X_L − origin|) at X; the
+four probes around the foot q_L of the line from X_L through p are read along q_L → X with their
+bilinear weights at q_L — the geometry the sampling below draws from. Geometry marked
+``captured`` in the scene (a card: its shadow is in the field) is used for one more thing there:
+only probes whose ray toward the light meets it as p's own segment to X does are blended. Without
+triangulated lights, or with a dome or proxy (``IlfLookup(focus=False)`` too), the plane lookup.
+
+With auxiliary geometry (``dome_radius`` or a ``proxy`` mesh, the chapter's Fig. 6.27) the ray
+meets it at X and each of the four probes is read along its own direction to X.
+
 ``sample`` draws from the probes' own distributions. The field's compact lights
-are triangulated once (:func:`light_points`). At p, one *set* of four probes
+are triangulated once (:func:`iblkit.ilf.tables.light_points`). At p, one *set* of four probes
 lies around p's foot straight down the normal (a fifth of the samples), and one
 around the point where the line from each light X_L through p meets the plane
 (the rest, by the lights' power): there the probes see X_L along the very ray
@@ -33,24 +48,19 @@ from p at that point X. Its density converts with the dome's area measure,
 ℓ = (X − q)/|X − q|, cos = |· · n_X| — exact, so MIS with the BSDF (power
 heuristic, in the integrator) stays unbiased however good the lights' positions are.
 
-Memory on the device: every probe's 2 × 2 texel neighbourhoods as records (float32 RGB of four
-texels, 48 B, and their probabilities, 16 B, :func:`iblkit.ilf.tables.texel_blocks`; a bilinear tap
-in one probe is one record), 64 (T + 1)² n_i n_j bytes, an alias table per probe (8 B/pixel) and a
-flag per texel block (whether any probe has light there; reads are skipped where none has): ilf-dev
-48 MB.
-Downsample larger fields (:meth:`IncidentLightField.downsampled`) before rendering.
+Memory on the device (:func:`iblkit.ilf.tables.device_tables`): 64 (T + 1)² n_i n_j bytes of texel
+records and 8 T² n_i n_j of alias tables, float32 (ilf-dev: 48 MB); downsample larger fields
+(:meth:`IncidentLightField.downsampled`) before rendering.
 """
 from __future__ import annotations
 
-import hashlib
 import math
-import os
 
 import numpy as np
 
-from iblkit.errors import IblkitError
 from iblkit.ilf.field import IncidentLightField
-from iblkit.ilf.tables import alias_tables, fill_from_nearest, light_points, texel_blocks, unexplained_power
+from iblkit.ilf.geometry import segment_hits
+from iblkit.ilf.tables import device_tables, distant_map_emitter
 from iblkit.render.lookup import LightLookup
 
 mi = None   # set on first use (Mitsuba variants are chosen at run time)
@@ -82,7 +92,7 @@ class IlfLookup(LightLookup):
         self.si, self.sj = (float(s) for s in f.spacing)
         self.theta_max = math.radians(f.fov_deg) / 2.0
         self.projection = f.projection
-        tab = _field_tables(f)
+        tab = device_tables(f)
         for k in ("has_light", "blocks", "block_pmf", "occupied", "alias", "select_weight"):
             setattr(self, k, tab[k])
         v3 = lambda a: mi.Vector3f(*(float(x) for x in a))    # noqa: E731
@@ -233,7 +243,7 @@ class IlfLookup(LightLookup):
         on the other side of it saw other light."""
         def blocked(o, target, act):
             if isinstance(self.captured_scene, list):
-                return _segment_hits(self.captured_scene, o, target, act)
+                return segment_hits(self.captured_scene, o, target, act)
             v = target - o
             dist = dr.norm(v)
             return self.captured_scene.ray_test(mi.Ray3f(o, v / dist, dist * 0.999), act)
@@ -472,178 +482,19 @@ class IlfLookup(LightLookup):
         return total
 
 
-_TABLES: dict = {}      # the last field's tables (a render per frame or per pass rebuilds none)
-
-
-def _field_tables(f: IncidentLightField) -> dict:
-    """The lookup's device tables and triangulated lights for *f*, cached for the last field seen
-    (keyed by a hash of its radiance, mask and geometry, so a changed field is never served stale)."""
-    mi, dr = _modules()
-    h = hashlib.blake2b(np.ascontiguousarray(f.mosaic).view(np.uint8), digest_size=16)
-    if f.mask is not None:
-        h.update(np.ascontiguousarray(f.mask).view(np.uint8))
-    h.update(repr((f.origin.tolist(), f.axis_i.tolist(), f.axis_j.tolist(), f.normal.tolist(), f.n_i, f.n_j,
-                   f.spacing, f.projection, f.fov_deg, f.optical_axis.tolist(), f.image_right.tolist(),
-                   f.image_up.tolist())).encode())
-    key = h.hexdigest()
-    if key in _TABLES:
-        return _TABLES[key]
-    n_probes = f.n_i * f.n_j
-    out = {}
-    T = f.tile
-    tiles = np.ascontiguousarray(f.tiles(), dtype=np.float32)          # (n_j, n_i, T, T, 3)
-    _, inside = f.local_directions()
-    valid = np.broadcast_to(inside, (f.n_j, f.n_i, T, T)).astype(np.float32)
-    if f.mask is not None:
-        valid = valid * f.mask.reshape(f.n_j, T, f.n_i, T).transpose(0, 2, 1, 3)
-    # texels without data (outside the field of view, masked) take their nearest recorded texel's
-    # value, so plain bilinear interpolation near the rim uses recorded light only
-    rad = fill_from_nearest(tiles, valid > 0).reshape(n_probes, T, T, 3)
-    # per-probe pixel probabilities, p ∝ mean(RGB) · Ω
-    om = f.solid_angles()
-    pw = (tiles.mean(axis=-1).astype(np.float64) * om * valid).reshape(n_probes, T * T)
-    tot = pw.sum(axis=1)
-    out["has_light"] = mi.Float((tot > 0).astype(np.float32))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        pmf = np.where(tot[:, None] > 0, pw / tot[:, None], 0.0)
-    blocks = texel_blocks(rad, pmf.reshape(n_probes, T, T))
-    out["blocks"] = mi.Float(blocks[..., :12].ravel())                  # RGB records, 48 B
-    out["block_pmf"] = mi.Float(blocks[..., 12:].ravel())               # probability records, 16 B
-    # texel blocks no probe has light in (most of a field lit by small lamps): nothing to read there
-    out["occupied"] = mi.Float((blocks.reshape((T + 1) ** 2, -1) != 0).any(axis=1).astype(np.float32))
-    out["alias"] = mi.Float(alias_tables(pmf).ravel())
-    out["select_weight"] = float((np.einsum("jiyxc,yx->c", tiles, om.astype(np.float32))).mean())
-    out["mean_probe_power"] = float(tot.mean())
-    out["points"] = pts = light_points(f)
-    out["unexplained"] = unexplained_power(f, [X for X, _ in pts])
-    _TABLES.clear()
-    _TABLES[key] = out
-    return out
-
-
 def _tent(u):
     """A sample of the tent density 1 − |x| on [−1, 1] from u ∈ [0, 1)."""
     return dr.select(u < 0.5, dr.sqrt(2.0 * u) - 1.0, 1.0 - dr.sqrt(dr.maximum(2.0 - 2.0 * u, 0.0)))
-
-
-def _load_environment(env_map: dict):
-    """The distant map faded in outside the grid, as a Mitsuba ``envmap`` emitter (its own lookup)."""
-    mi, dr = _modules()
-    from iblkit.render.api import Scene
-    from iblkit.render.envmap import to_mitsuba_bitmap
-    s = Scene(spec={"environment": env_map})
-    img = s.environment_image()
-    mapping, conv = s.environment_mapping()
-    bmp = to_mitsuba_bitmap(img, mapping, conv, env_map.get("resolution"))
-    T = np.eye(4)
-    T[:3, :3] = np.asarray(env_map["rotation"], np.float64)
-    emitter = mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(bmp)),
-                            "scale": env_map["strength"], "to_world": mi.ScalarTransform4f(T.tolist())})
-    # Σ L̄ Ω over the sphere of the lat-long bitmap (rows of equal θ steps: Ω ∝ sin θ)
-    b = np.asarray(bmp, np.float64)[..., :3].mean(axis=-1)
-    H, W = b.shape
-    sin_t = np.sin((np.arange(H) + 0.5) / H * np.pi)
-    power = float((b * sin_t[:, None]).sum() * (np.pi / H) * (2 * np.pi / W) * env_map["strength"])
-    return emitter, power
 
 
 def lookups(env: dict, spec: dict) -> list:
     """The factory named in :data:`iblkit.render.lookup.ENVIRONMENT_KINDS` for ``"ilf"`` environments."""
     from iblkit.ilf.manifest import read_ilf
     field = env["ilf"] if isinstance(env["ilf"], IncidentLightField) else read_ilf(env["ilf"])
-    emitter, power = _load_environment(env["map"]) if env.get("map") else (None, None)
+    emitter, power = distant_map_emitter(env["map"]) if env.get("map") else (None, None)
     importance = (spec.get("render") or {}).get("env_sampling", "importance") == "importance"
+    from iblkit.ilf.geometry import captured_scene, proxy_scene
     scene = proxy_scene(env["proxy"], field) if env.get("proxy") is not None else None
     return [IlfLookup(field, outside=env["outside"], strength=env["strength"], dome_radius=env.get("dome_radius"),
                       environment=emitter, importance=importance, proxy_scene=scene, environment_power=power,
                       captured_scene=captured_scene(spec.get("objects") or []))]
-
-
-def _segment_hits(planes, o, X, active):
-    """Whether the segment o → X crosses any of the captured triangles, grouped by plane:
-    [(n, n·v0, [(v0, a_u, a_v)])] with P − v0 = u e1 + v e2 ⇔ u = (P − v0)·a_u, v = (P − v0)·a_v
-    (a_u, a_v the dual basis of the edges e1, e2 in the plane): one plane crossing per plane, then
-    two dot products per triangle."""
-    d = X - o
-    hit = mi.Bool(False)
-    for n, c, tris in planes:
-        dn = dr.dot(d, n)
-        t = (c - dr.dot(o, n)) / dr.select(dr.abs(dn) > 1e-12, dn, 1.0)
-        P = o + t * d
-        crosses = (dr.abs(dn) > 1e-12) & (t > 1e-4) & (t < 0.999)
-        for v0, au, av in tris:
-            w = P - v0
-            u, v = dr.dot(w, au), dr.dot(w, av)
-            hit |= crosses & (u >= 0) & (v >= 0) & (u + v <= 1)
-    return active & hit
-
-
-#: captured meshes up to this many triangles are tested inline (Möller–Trumbore); larger ones by Mitsuba
-INLINE_TRIANGLES = 32
-
-
-def captured_scene(objects: list):
-    """The scene objects marked ``captured`` (meshes and polygons): a list of triangles (v0, e1, e2) when
-    small, else a Mitsuba scene of their own; None without any."""
-    from iblkit.fiatlux.proxy import Proxy, read_mesh_triangles
-    from iblkit.fiatlux.raycast import proxy_scene as _scene
-    Vs, Fs, n = [], [], 0
-    for o in objects:
-        if not o.get("captured"):
-            continue
-        g = o.get("mesh")
-        if isinstance(g, dict) and "vertices" in g:
-            V, F = np.asarray(g["vertices"], np.float64).reshape(-1, 3), np.asarray(g["faces"], np.int64).reshape(-1, 3)
-        elif isinstance(g, (str, os.PathLike)):
-            V, F = read_mesh_triangles(g)
-        elif o.get("polygon") is not None:
-            V = np.asarray(o["polygon"], np.float64).reshape(-1, 3)
-            F = np.array([(0, k, k + 1) for k in range(1, len(V) - 1)], np.int64)
-        else:
-            continue
-        if o.get("transform") is not None:
-            M = np.asarray(o["transform"], np.float64)
-            V = V @ M[:3, :3].T + M[:3, 3]
-        Vs.append(V)
-        Fs.append(F + n)
-        n += len(V)
-    if not Vs:
-        return None
-    V, F = np.concatenate(Vs), np.concatenate(Fs)
-    if len(F) <= INLINE_TRIANGLES:
-        return _triangle_planes(V, F)
-    return _scene(Proxy(V, F))
-
-
-def _triangle_planes(V, F):
-    """Triangles grouped by the plane they lie in, for :func:`_segment_hits` (degenerate ones dropped)."""
-    mi, dr = _modules()
-    v3 = lambda a: mi.Vector3f(*(float(x) for x in a))    # noqa: E731
-    groups: dict = {}
-    for a, b, c in F:
-        v0, e1, e2 = V[a], V[b] - V[a], V[c] - V[a]
-        n = np.cross(e1, e2)
-        ln = np.linalg.norm(n)
-        if ln < 1e-12:
-            continue
-        n /= ln
-        if n[np.argmax(np.abs(n))] < 0:
-            n = -n
-        key = tuple(np.round(np.append(n, n @ v0), 6))
-        au = np.cross(e2, n) / (e1 @ np.cross(e2, n))
-        av = np.cross(n, e1) / (e2 @ np.cross(n, e1))
-        groups.setdefault(key, (n, float(n @ v0), []))[2].append((v3(v0), v3(au), v3(av)))
-    return [(v3(n), c, tris) for n, c, tris in groups.values()]
-
-
-def proxy_scene(path, field: IncidentLightField):
-    """The proxy mesh (OBJ or PLY, world frame, metres; open or closed) as a Mitsuba scene of its own, so
-    it never occludes the local scene. It must reach above the field's plane."""
-    from iblkit.fiatlux.proxy import Proxy, read_mesh_triangles
-    from iblkit.fiatlux.raycast import proxy_scene as _scene
-    V, F = read_mesh_triangles(path)
-    if not np.any((V - field.origin) @ field.normal > 0):
-        raise IblkitError("the proxy mesh lies wholly below the light field's plane: no ray leaving the local "
-                          "scene upward can meet it", path=path,
-                          hint="give the room's model in the world frame (metres, +Y up)")
-    return _scene(Proxy(V, F, str(path)))

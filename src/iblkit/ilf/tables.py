@@ -5,9 +5,13 @@
   the four texels, then their pixel probabilities), ordered texel-major, so a bilinear tap in one
   probe is one cache line and the same texel of neighbouring probes lies close in memory;
 * :func:`alias_tables` — Walker's alias method (Vose 1991) per probe, for O(1) pixel sampling;
-* :func:`light_points` — the field's compact lights, triangulated from the probes.
+* :func:`light_points` — the field's compact lights, triangulated from the probes;
+* :func:`device_tables` — all of it as Dr.Jit arrays, cached for the last field seen;
+* :func:`distant_map_emitter` — the distant map of ``outside = "environment"``.
 """
 from __future__ import annotations
+
+import hashlib
 
 import numpy as np
 
@@ -186,3 +190,81 @@ def unexplained_power(field: IncidentLightField, points, cone_deg: float = 12.0)
         v /= np.linalg.norm(v, axis=-1, keepdims=True)
         near |= np.einsum("jic,yxc->jiyx", v, d) > c
     return float(pw[~near].sum() / total)
+
+
+_TABLES: dict = {}      # the last field's tables (a render per frame or per pass rebuilds none)
+
+
+def device_tables(f: IncidentLightField) -> dict:
+    """The lookup's device tables and triangulated lights for *f*, cached for the last field seen
+    (keyed by a hash of its radiance, mask and geometry, so a changed field is never served stale).
+
+    Memory: the texel records (:func:`texel_blocks`: RGB 48 B and probabilities 16 B per record,
+    64 (T + 1)² n_i n_j bytes), the alias tables (8 B per probe pixel), a flag per texel block
+    (whether any probe has light there: reads are skipped where none has) and one per probe.
+    """
+    from iblkit._mitsuba import mitsuba
+    mi = mitsuba()
+    h = hashlib.blake2b(np.ascontiguousarray(f.mosaic).view(np.uint8), digest_size=16)
+    if f.mask is not None:
+        h.update(np.ascontiguousarray(f.mask).view(np.uint8))
+    h.update(repr((f.origin.tolist(), f.axis_i.tolist(), f.axis_j.tolist(), f.normal.tolist(), f.n_i, f.n_j,
+                   f.spacing, f.projection, f.fov_deg, f.optical_axis.tolist(), f.image_right.tolist(),
+                   f.image_up.tolist())).encode())
+    key = h.hexdigest()
+    if key in _TABLES:
+        return _TABLES[key]
+    n_probes = f.n_i * f.n_j
+    out = {}
+    T = f.tile
+    tiles = np.ascontiguousarray(f.tiles(), dtype=np.float32)          # (n_j, n_i, T, T, 3)
+    _, inside = f.local_directions()
+    valid = np.broadcast_to(inside, (f.n_j, f.n_i, T, T)).astype(np.float32)
+    if f.mask is not None:
+        valid = valid * f.mask.reshape(f.n_j, T, f.n_i, T).transpose(0, 2, 1, 3)
+    # texels without data (outside the field of view, masked) take their nearest recorded texel's
+    # value, so plain bilinear interpolation near the rim uses recorded light only
+    rad = fill_from_nearest(tiles, valid > 0).reshape(n_probes, T, T, 3)
+    # per-probe pixel probabilities, p ∝ mean(RGB) · Ω
+    om = f.solid_angles()
+    pw = (tiles.mean(axis=-1).astype(np.float64) * om * valid).reshape(n_probes, T * T)
+    tot = pw.sum(axis=1)
+    out["has_light"] = mi.Float((tot > 0).astype(np.float32))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pmf = np.where(tot[:, None] > 0, pw / tot[:, None], 0.0)
+    blocks = texel_blocks(rad, pmf.reshape(n_probes, T, T))
+    out["blocks"] = mi.Float(blocks[..., :12].ravel())                  # RGB records, 48 B
+    out["block_pmf"] = mi.Float(blocks[..., 12:].ravel())               # probability records, 16 B
+    # texel blocks no probe has light in (most of a field lit by small lamps): nothing to read there
+    out["occupied"] = mi.Float((blocks.reshape((T + 1) ** 2, -1) != 0).any(axis=1).astype(np.float32))
+    out["alias"] = mi.Float(alias_tables(pmf).ravel())
+    out["select_weight"] = float((np.einsum("jiyxc,yx->c", tiles, om.astype(np.float32))).mean())
+    out["mean_probe_power"] = float(tot.mean())
+    out["points"] = pts = light_points(f)
+    out["unexplained"] = unexplained_power(f, [X for X, _ in pts])
+    _TABLES.clear()
+    _TABLES[key] = out
+    return out
+
+
+def distant_map_emitter(env_map: dict):
+    """The distant map faded in outside the grid, as a Mitsuba ``envmap`` emitter (its own lookup), and
+    its power Σ L̄ Ω over the sphere (for the sampling mixture's share)."""
+    from iblkit._mitsuba import mitsuba
+    mi = mitsuba()
+    from iblkit.render.api import Scene
+    from iblkit.render.envmap import to_mitsuba_bitmap
+    s = Scene(spec={"environment": env_map})
+    img = s.environment_image()
+    mapping, conv = s.environment_mapping()
+    bmp = to_mitsuba_bitmap(img, mapping, conv, env_map.get("resolution"))
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(env_map["rotation"], np.float64)
+    emitter = mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(bmp)),
+                            "scale": env_map["strength"], "to_world": mi.ScalarTransform4f(T.tolist())})
+    # Σ L̄ Ω over the sphere of the lat-long bitmap (rows of equal θ steps: Ω ∝ sin θ)
+    b = np.asarray(bmp, np.float64)[..., :3].mean(axis=-1)
+    H, W = b.shape
+    sin_t = np.sin((np.arange(H) + 0.5) / H * np.pi)
+    power = float((b * sin_t[:, None]).sum() * (np.pi / H) * (2 * np.pi / W) * env_map["strength"])
+    return emitter, power
