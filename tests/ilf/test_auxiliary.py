@@ -131,7 +131,8 @@ def test_proxy_through_the_scene_file(tmp_path):
     _box(tmp_path / "room.obj", 2.0)
     scene = {"camera": {"position": [0, 1.0, 0], "look_at": [0, 0, 0], "up": [0, 0, -1],
                         "projection": "orthographic", "ortho_height": 0.1, "width": 8, "height": 8},
-             "environment": {"ilf": str(tmp_path / "ilf.json"), "outside": "clamp", "proxy": str(tmp_path / "room.obj")},
+             "environment": {"ilf": str(tmp_path / "ilf.json"), "outside": "clamp",
+                             "proxy": str(tmp_path / "room.obj")},
              "objects": [{"name": "floor", "rectangle": {"center": [0, -1e-4, 0], "normal": [0, 1, 0], "size": [2, 2]},
                           "material": {"type": "diffuse", "reflectance": [0.5, 0.5, 0.5]}}],
              "render": {"max_depth": 2, "spp": 64}}
