@@ -262,18 +262,19 @@ class IlfLookup(LightLookup):
         """For rays passing within what the probes resolve of a triangulated light X_L (2.5 pixels, seen
         from p): where the ray meets the light's dome (radius |X_L − origin|, as sampling uses), whether
         it is near a light, and the foot on the plane of the line from X_L through p."""
-        X, near, foot = mi.Vector3f(p), mi.Bool(False), mi.Vector3f(p)
+        near, XLs, Rs = mi.Bool(False), mi.Vector3f(p + self.N), mi.Float(1.0)
         for XL, _, R in self.lights:
-            v = mi.Vector3f(*(float(c) for c in XL)) - p
+            XLv = mi.Vector3f(*(float(c) for c in XL))
+            v = XLv - p
             r2 = dr.squared_norm(v)
             tc = dr.dot(v, d)
             here = active & ~near & (tc > 0) & (r2 - tc * tc < self.focus_tan2 * r2)
-            X = dr.select(here, p + self._dome_hit(p, d, R) * d, X)
-            m = v * dr.rsqrt(r2)
-            h = dr.dot(p - self.O, self.N) / dr.maximum(dr.dot(m, self.N), 1e-4)
-            foot = dr.select(here, p - h * m, foot)
+            XLs = dr.select(here, XLv, XLs)
+            Rs = dr.select(here, R, Rs)
             near |= here
-        return X, near, foot
+        m = dr.normalize(XLs - p)
+        h = dr.dot(p - self.O, self.N) / dr.maximum(dr.dot(m, self.N), 1e-4)
+        return p + self._dome_hit(p, d, Rs) * d, near, p - h * m
 
     def eval(self, p, d, camera_ray, active):
         dn = dr.dot(d, self.N)
