@@ -357,7 +357,9 @@ class IlfLookup(LightLookup):
         for q, valid, share, R in feet:
             a, b = self._grid_coords(q)
             corners = self._corners(a, b)
-            ws = [w * dr.gather(mi.Float, self.has_light, mi.UInt32(j * self.ni + i)) for i, j, w in corners]
+            i0, j0 = corners[0][0], corners[0][1]
+            lit = dr.gather(mi.Vector4f, self.has_light, mi.UInt32(j0 * self.ni + i0))
+            ws = [w * h for (_, _, w), h in zip(corners, (lit.x, lit.y, lit.z, lit.w))]
             total = ws[0] + ws[1] + ws[2] + ws[3]
             ok = valid & (total > 0)
             inv = dr.select(ok, dr.rcp(dr.maximum(total, 1e-12)), 0.0)

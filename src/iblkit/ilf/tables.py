@@ -229,7 +229,11 @@ def device_tables(f: IncidentLightField) -> dict:
     om = f.solid_angles()
     pw = (tiles.mean(axis=-1).astype(np.float64) * om * valid).reshape(n_probes, T * T)
     tot = pw.sum(axis=1)
-    out["has_light"] = mi.Float((tot > 0).astype(np.float32))
+    lit = (tot > 0).reshape(f.n_j, f.n_i).astype(np.float32)
+    # per grid cell (i0, j0): whether its four corner probes (i0|i1, j0|j1, clamped) have light, one packet
+    i1, j1 = np.minimum(np.arange(f.n_i) + 1, f.n_i - 1), np.minimum(np.arange(f.n_j) + 1, f.n_j - 1)
+    cells = np.stack([lit, lit[:, i1], lit[j1, :], lit[j1][:, i1]], axis=-1)
+    out["has_light"] = mi.Float(np.ascontiguousarray(cells, np.float32).ravel())
     with np.errstate(invalid="ignore", divide="ignore"):
         pmf = np.where(tot[:, None] > 0, pw / tot[:, None], 0.0)
     blocks = texel_blocks(rad, pmf.reshape(n_probes, T, T))
