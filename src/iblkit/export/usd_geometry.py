@@ -9,6 +9,22 @@ import numpy as np
 from iblkit.export.usd_lights import frame_to, gf_matrix
 
 
+
+def uv_texture(stage, path: str, texture: str):
+    """A ``UsdUVTexture`` shader at ``{path}/Texture`` reading *texture* (linear: colour space raw)
+    through the mesh's ``st`` primvar; connect its ``rgb`` output where it is needed."""
+    from pxr import Sdf, UsdShade
+    reader = UsdShade.Shader.Define(stage, f"{path}/st")
+    reader.CreateIdAttr("UsdPrimvarReader_float2")
+    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
+    tex = UsdShade.Shader.Define(stage, f"{path}/Texture")
+    tex.CreateIdAttr("UsdUVTexture")
+    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture))
+    tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("raw")
+    tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
+    tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+    return tex
+
 def mesh_arrays(spec: dict) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (N, 3) float64, triangles (M, 3) int) of a normalised scene object or area light.
 
@@ -85,16 +101,7 @@ def preview_material(stage, path: str, m: dict, texture: str | None = None):
         inp("diffuseColor", F3).Set(col(m.get("reflectance")))
         inp("roughness", F1).Set(float(m.get("roughness", 1.0) if t == "plastic" else 1.0))
     if texture is not None:
-        reader = UsdShade.Shader.Define(stage, f"{path}/st")
-        reader.CreateIdAttr("UsdPrimvarReader_float2")
-        reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
-        tex = UsdShade.Shader.Define(stage, f"{path}/Texture")
-        tex.CreateIdAttr("UsdUVTexture")
-        tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture))
-        tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("raw")
-        tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
-        tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
-        sh.GetInput("diffuseColor").ConnectToSource(tex.ConnectableAPI(), "rgb")
+        sh.GetInput("diffuseColor").ConnectToSource(uv_texture(stage, path, texture).ConnectableAPI(), "rgb")
     mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
     return mat
 
