@@ -73,6 +73,9 @@ def test_scene_file_composite(inputs, tmp_path, capsys):
     from iblkit.io import load_image
     a = load_image(out / "albedo.exr")
     assert a.pixels.shape == (45, 80, 4) and a.pixels[..., 3].max() == 1.0   # alpha = coverage
+    # relnoise (A − B)/(A + B) is unbounded where the halves straddle 0: full float, never inf
+    from iblkit.io import read_header
+    assert read_header(out / "composite_relnoise.exr").bits == 32
 
 
 def test_full_mode_and_iterations(inputs, tmp_path):

@@ -31,7 +31,9 @@ def write_composite_outputs(res, out_dir: str | os.PathLike, *, figure: bool = T
     put("albedo_out_of_range", "albedo_out_of_range.png",
         np.repeat(res.albedo_range.mask[..., None].astype(np.float32), 3, -1))
     if res.relnoise is not None:
-        put("relnoise", "composite_relnoise.exr", res.relnoise, half=True)
+        # float32: (A − B)/(A + B) is unbounded where a differential composite's halves straddle 0
+        # (a dark local-scene pixel), beyond half float's 65504
+        put("relnoise", "composite_relnoise.exr", res.relnoise)
     put("render_with", "render_with_objects.exr", res.render_with)
     put("render_without", "render_without_objects.exr", res.render_without)
     if figure:
