@@ -41,3 +41,38 @@ def downsampled_scene(shoot: Path, factor: int, lighting=None):
                          plate_path=shoot / "plate.exr")
     cs.plate = box_downsample(cs.plate, factor)
     return cs
+
+
+def ground_points(shoot: Path, factor: int, S: int = 1):
+    """Per plate pixel (1/*factor* size) and each of its S × S sub-samples: the camera ray's point on
+    the ground y = 0 and whether the ray goes down (a pinhole of the shoot's scene.json camera, in
+    numpy: the independent references' own camera). Yields (P (H, W, 3), down (H, W)) S² times."""
+    import math
+    cam = json.loads((shoot / "scene.json").read_text())["camera"]
+    W, H = cam["width"] // factor, cam["height"] // factor
+    pos = np.asarray(cam["position"], float)
+    f = np.asarray(cam["look_at"], float) - pos
+    f /= np.linalg.norm(f)
+    r = np.cross(f, cam["up"])
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    t = math.tan(math.radians(cam["vfov_deg"] / 2))
+    for k in range(S * S):
+        cols, rows = np.meshgrid(np.arange(W) + (k % S + 0.5) / S, np.arange(H) + (k // S + 0.5) / S)
+        d = f + ((2 * cols / W - 1) * t * W / H)[..., None] * r + ((1 - 2 * rows / H) * t)[..., None] * u
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        down = d[..., 1] < 0
+        yield pos + d * (-pos[1] / np.where(down, d[..., 1], -1.0))[..., None], down
+
+
+def footprint_mean(shoot: Path, factor: int, E_map: np.ndarray, centre, ext: float, S: int = 4) -> np.ndarray:
+    """A map binned on the ground (bins² over [centre ± ext] in x and z) averaged over each plate
+    pixel's footprint (S × S rays per pixel; 0 where a ray misses the map or the ground)."""
+    bins = E_map.shape[0]
+    E = 0.0
+    for P, down in ground_points(shoot, factor, S):
+        ix = np.floor((P[..., 0] - centre[0] + ext) / (2 * ext / bins)).astype(int)
+        iz = np.floor((P[..., 2] - centre[2] + ext) / (2 * ext / bins)).astype(int)
+        ok = down & (ix >= 0) & (ix < bins) & (iz >= 0) & (iz < bins)
+        E = E + np.where(ok, E_map[np.clip(iz, 0, bins - 1), np.clip(ix, 0, bins - 1)], 0.0) / (S * S)
+    return E

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _fixtures import downsampled_scene, truth_lighting
+from _fixtures import downsampled_scene, footprint_mean, ground_points, truth_lighting
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "render"))   # the numpy tracer lives there
 
@@ -56,33 +56,6 @@ def runs(shoot):
     return lighting, out
 
 
-def _footprint_reference(shoot, E_map, ext, bins, S=4):
-    """The reference's E averaged over each pixel's footprint on the ground (S×S rays per pixel)."""
-    cam = json.loads((shoot / "scene.json").read_text())["camera"]
-    W, H = cam["width"] // F, cam["height"] // F
-    pos = np.asarray(cam["position"], float)
-    f = np.asarray(cam["look_at"], float) - pos
-    f /= np.linalg.norm(f)
-    r = np.cross(f, cam["up"])
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    t = math.tan(math.radians(cam["vfov_deg"] / 2))
-    E = np.zeros((H, W))
-    for k in range(S * S):
-        cols, rows = np.meshgrid(np.arange(W) + (k % S + 0.5) / S, np.arange(H) + (k // S + 0.5) / S)
-        d = f + ((2 * cols / W - 1) * t * W / H)[..., None] * r + ((1 - 2 * rows / H) * t)[..., None] * u
-        d /= np.linalg.norm(d, axis=-1, keepdims=True)
-        P = pos + d * (-pos[1] / d[..., 1])[..., None]
-        ix = np.floor((P[..., 0] - C[0] + ext) / (2 * ext / bins)).astype(int)
-        iz = np.floor((P[..., 2] - C[2] + ext) / (2 * ext / bins)).astype(int)
-        ok = (d[..., 1] < 0) & (ix >= 0) & (ix < bins) & (iz >= 0) & (iz < bins)
-        E[ok] += E_map[iz[ok], ix[ok]] / (S * S)
-    cols, rows = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
-    d = f + ((2 * cols / W - 1) * t * W / H)[..., None] * r + ((1 - 2 * rows / H) * t)[..., None] * u
-    d /= np.linalg.norm(d, axis=-1, keepdims=True)
-    return E, pos + d * (-pos[1] / d[..., 1])[..., None], d[..., 1] < 0
-
-
 def test_glass_caustic_in_composite_matches_numpy_reference(shoot, runs):
     from _numpy_caustics import sphere_caustic  # noqa: E402
     from iblkit.composite.pipeline import _local_scene
@@ -97,7 +70,8 @@ def test_glass_caustic_in_composite_matches_numpy_reference(shoot, runs):
     ext, bins = 1.5, 300
     E_map, _, _ = sphere_caustic([0, R, 0], R, ("glass", 1.5), sun, half, 1.0, extent=ext, bins=bins,
                                  n_rays=2_000_000, seed=5)
-    E_px, P, down = _footprint_reference(shoot, E_map, ext, bins)
+    E_px = footprint_mean(shoot, F, E_map, C, ext)
+    P, down = next(ground_points(shoot, F))
     v = P - C
     b = v @ sun
     disc = b * b - ((v * v).sum(-1) - R * R)

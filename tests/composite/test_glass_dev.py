@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _fixtures import downsampled_scene, truth_lighting
+from _fixtures import downsampled_scene, footprint_mean, ground_points, truth_lighting
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "render"))   # the numpy tracer
 
@@ -66,13 +66,7 @@ def reference(shoot, runs):
     ext, bins = 1.5, 300
     E_map, _, _ = sphere_caustic([0, R, 0], R, ("glass", ior), sun, half, 1.0, extent=ext, bins=bins,
                                  n_rays=2_000_000, seed=5)
-    E_px = 0.0
-    S = 4
-    for P, down in _ground_points(shoot, S):
-        ix = np.floor((P[..., 0] - C[0] + ext) / (2 * ext / bins)).astype(int)
-        iz = np.floor((P[..., 2] - C[2] + ext) / (2 * ext / bins)).astype(int)
-        ok = down & (ix >= 0) & (ix < bins) & (iz >= 0) & (iz < bins)
-        E_px = E_px + np.where(ok, E_map[np.clip(iz, 0, bins - 1), np.clip(ix, 0, bins - 1)], 0.0) / (S * S)
+    E_px = footprint_mean(shoot, F, E_map, C, ext)
     ph = runs[1]["auto"]
     return ph.albedo / math.pi * E_px[..., None] * E_sun, sun
 
@@ -80,25 +74,6 @@ def reference(shoot, runs):
 def _glass(shoot):
     o = next(o for o in json.loads((shoot / "scene.json").read_text())["objects"] if o["material"]["type"] == "glass")
     return np.asarray(o["sphere"]["center"], float), float(o["sphere"]["radius"]), float(o["material"]["ior"])
-
-
-def _ground_points(shoot, S=1):
-    """Per plate pixel (1/F size) and sub-sample: the ray's point on y = 0 and whether it goes down."""
-    cam = json.loads((shoot / "scene.json").read_text())["camera"]
-    W, H = cam["width"] // F, cam["height"] // F
-    pos = np.asarray(cam["position"], float)
-    f = np.asarray(cam["look_at"], float) - pos
-    f /= np.linalg.norm(f)
-    r = np.cross(f, cam["up"])
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    t = math.tan(math.radians(cam["vfov_deg"] / 2))
-    for k in range(S * S):
-        cols, rows = np.meshgrid(np.arange(W) + (k % S + 0.5) / S, np.arange(H) + (k // S + 0.5) / S)
-        d = f + ((2 * cols / W - 1) * t * W / H)[..., None] * r + ((1 - 2 * rows / H) * t)[..., None] * u
-        d /= np.linalg.norm(d, axis=-1, keepdims=True)
-        down = d[..., 1] < 0
-        yield pos + d * (-pos[1] / np.where(down, d[..., 1], -1.0))[..., None], down
 
 
 def _in_sun_shadow(shoot, sun, P):
@@ -112,7 +87,7 @@ def _in_sun_shadow(shoot, sun, P):
 
 def _sun_shadow(shoot, sun, object_mask):
     """Plate pixels whose ground point the glass sphere hides from the sun's centre."""
-    P, down = next(_ground_points(shoot))
+    P, down = next(ground_points(shoot, F))
     return down & _in_sun_shadow(shoot, sun, P) & (object_mask <= 0)
 
 
@@ -134,7 +109,7 @@ def test_composite_matches_cycles_outside_the_caustic(shoot, runs, reference):
     keep = ~bad & ~caustic & (M <= 0)
     sh = shadow_region(T, ph.plate, M) & keep
     # each shadow pixel belongs to the sphere whose ground contact is nearer
-    P, _ = next(_ground_points(shoot))
+    P, _ = next(ground_points(shoot, F))
     C, _, _ = _glass(shoot)
     D = np.asarray(next(o for o in json.loads((shoot / "scene.json").read_text())["objects"]
                         if o["material"]["type"] == "diffuse")["sphere"]["center"], float)
