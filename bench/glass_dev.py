@@ -131,7 +131,7 @@ def _ground_texture(nt, texture):
 def build_world(bpy, texture_path, env_path):
     """Ground, environment and sun (no objects, no cameras); returns the ground object."""
     from mathutils import Vector
-    from render_cycles import w_to_blender
+    from render_cycles import environment_world, w_to_blender
     sc = bpy.context.scene
     img = bpy.data.images.load(str(texture_path))
     img.colorspace_settings.name = "Non-Color"
@@ -154,22 +154,7 @@ def build_world(bpy, texture_path, env_path):
         nt.links.new(tex.outputs["Color"], b.inputs["Color"])
         return b.outputs["BSDF"]
     me.materials.append(_node_material(bpy, "ground", ground_bsdf))
-    world = bpy.data.worlds.new("world")
-    sc.world = world
-    world.use_nodes = True
-    nt = world.node_tree
-    for n in list(nt.nodes):
-        nt.nodes.remove(n)
-    tex = nt.nodes.new("ShaderNodeTexEnvironment")
-    eimg = bpy.data.images.load(str(env_path))
-    eimg.colorspace_settings.name = "Linear Rec.709"
-    tex.image, tex.interpolation, tex.projection = eimg, "Linear", "EQUIRECTANGULAR"
-    bg = nt.nodes.new("ShaderNodeBackground")
-    bg.inputs["Strength"].default_value = 1.0
-    wo = nt.nodes.new("ShaderNodeOutputWorld")
-    nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
-    nt.links.new(bg.outputs["Background"], wo.inputs["Surface"])
-    world.cycles.sampling_method = "AUTOMATIC"
+    environment_world(bpy, sc, env_path, 1.0)
     lamp = bpy.data.lights.new("sun", "SUN")
     lamp.energy, lamp.color, lamp.angle = SUN_STRENGTH, SUN_COLOR, math.radians(SUN_ANGLE)
     sun = bpy.data.objects.new("sun", lamp)

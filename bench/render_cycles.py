@@ -200,6 +200,28 @@ def _material(bpy, name, m, base):
     return mat
 
 
+def environment_world(bpy, sc, path, strength: float = 1.0):
+    """The scene's world: the equirectangular map at *path* (file values = radiance, bilinear)
+    as the background, importance-sampled (Cycles' automatic map resolution)."""
+    world = bpy.data.worlds.new("world")
+    sc.world = world
+    world.use_nodes = True
+    nt = world.node_tree
+    for n in list(nt.nodes):
+        nt.nodes.remove(n)
+    tex = nt.nodes.new("ShaderNodeTexEnvironment")
+    img = bpy.data.images.load(str(path))
+    img.colorspace_settings.name = "Linear Rec.709"
+    tex.image, tex.interpolation, tex.projection = img, "Linear", "EQUIRECTANGULAR"
+    bg = nt.nodes.new("ShaderNodeBackground")
+    bg.inputs["Strength"].default_value = float(strength)
+    wo = nt.nodes.new("ShaderNodeOutputWorld")
+    nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
+    nt.links.new(bg.outputs["Background"], wo.inputs["Surface"])
+    world.cycles.sampling_method = "AUTOMATIC"
+    return world
+
+
 def build_cycles_scene(scene_path, width, height):
     """Rebuild render-xcheck in an empty Blender scene (README conventions); return the scene."""
     import bpy
@@ -220,24 +242,7 @@ def build_cycles_scene(scene_path, width, height):
     env = spec["environment"]
     if env.get("mapping") != "blender" or env.get("rotation_deg", 0.0) != 0.0:
         raise ValueError("the rebuild handles environment.mapping 'blender' with rotation 0 only")
-    world = bpy.data.worlds.new("world")
-    sc.world = world
-    world.use_nodes = True
-    nt = world.node_tree
-    for n in list(nt.nodes):
-        nt.nodes.remove(n)
-    tex = nt.nodes.new("ShaderNodeTexEnvironment")
-    img = bpy.data.images.load(str(base / env["file"]))
-    img.colorspace_settings.name = "Linear Rec.709"
-    tex.image = img
-    tex.interpolation = "Linear"
-    tex.projection = "EQUIRECTANGULAR"
-    bg = nt.nodes.new("ShaderNodeBackground")
-    bg.inputs["Strength"].default_value = float(env.get("strength", 1.0))
-    wo = nt.nodes.new("ShaderNodeOutputWorld")
-    nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
-    nt.links.new(bg.outputs["Background"], wo.inputs["Surface"])
-    world.cycles.sampling_method = "AUTOMATIC"
+    environment_world(bpy, sc, base / env["file"], float(env.get("strength", 1.0)))
 
     # sun: a disk of the given diameter; Cycles' strength is the irradiance E = L·Ω (W/m²)
     s = spec["sun"]
