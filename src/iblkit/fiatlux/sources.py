@@ -184,8 +184,10 @@ def triangulate(origins, directions) -> tuple[np.ndarray, float]:
 
 
 def polygon_solid_angle(poly: np.ndarray, point: np.ndarray) -> float:
-    """Solid angle (sr) of a planar, star-shaped polygon (K, 3) seen from *point*: a fan of triangles
-    from its centroid, each by Van Oosterom & Strackee (1983)."""
+    """Solid angle (sr) of a simple planar polygon (K, 3) seen from *point*: a fan of triangles from
+    its centroid, each by Van Oosterom & Strackee (1983) with its sign, so the triangles that fall
+    outside a non-convex outline cancel (the sum is exact for any simple polygon, not only
+    star-shaped ones)."""
     P = np.asarray(poly, np.float64) - point
     c = P.mean(0)
     a, b = P, np.roll(P, -1, axis=0)
