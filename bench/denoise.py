@@ -101,7 +101,7 @@ def xcheck(ref_spp: int):
           f"{np.mean(w >= 1.0):.1%} of the pixels have a non-specular first hit)")
 
 
-def composite(ref_spp: int):
+def composite(ref_spp: int, factor: int = 4):
     from _fixtures import downsampled_scene, truth_lighting
     from iblkit.composite import composite_scene
     from iblkit.composite.differential import render_difference
@@ -109,7 +109,7 @@ def composite(ref_spp: int):
     lighting = truth_lighting(shoot)
 
     def run(spp, seed, denoise=False):
-        cs = downsampled_scene(shoot, 4, lighting)
+        cs = downsampled_scene(shoot, factor, lighting)
         cs.seed = seed
         t = time.perf_counter()
         r = composite_scene(cs, None, spp=spp, figure=False, denoise=denoise)
@@ -138,11 +138,12 @@ def main(argv=None):
     ap.add_argument("--ref-spp", type=int, default=512, help="samples of each of the two reference renders")
     ap.add_argument("--skip-xcheck", action="store_true")
     ap.add_argument("--skip-composite", action="store_true")
+    ap.add_argument("--factor", type=int, default=4, help="the composite at 1/factor of sun-dev's 640×360")
     a = ap.parse_args(argv)
     if not a.skip_xcheck:
         xcheck(a.ref_spp)
     if not a.skip_composite:
-        composite(a.ref_spp)
+        composite(a.ref_spp, a.factor)
 
 
 if __name__ == "__main__":

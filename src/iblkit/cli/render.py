@@ -39,8 +39,10 @@ def register(subparsers) -> None:
                         "off = specular after diffuse absorbs (Cycles' caustic filter); default: the scene's "
                         "render.caustics (auto: photon when there are a sun and mirror/glass objects)")
     p.add_argument("--denoise", action="store_true",
-                   help="denoise the final image with Intel Open Image Denoise (albedo and normal AOVs as guides; "
-                        "biased, off by default; needs pip install pyoidn)")
+                   help="denoise the final image with Intel Open Image Denoise (albedo and normal guides through "
+                        "mirrors and glass; the sun's direct light and what mirrors and glass show are kept "
+                        "apart, the latter re-rendered with 16× the samples; biased, off by default; needs "
+                        "pip install pyoidn)")
     p.add_argument("--tev", nargs="?", const="127.0.0.1:14158", default=None, metavar="HOST:PORT",
                    help="stream each progressive pass to the tev viewer (default 127.0.0.1:14158)")
     add_force_flag(p)
@@ -83,7 +85,7 @@ def run(args) -> int:
     if getattr(args, "caustics", None):
         scene.spec["render"]["caustics"] = args.caustics
     denoise = getattr(args, "denoise", False)
-    from iblkit.render.denoise import GUIDE_AOVS, denoise_render
+    from iblkit.render.denoise import GUIDE_AOVS, GUIDE_OUTPUTS, denoise_render
     tev = None
     if getattr(args, "tev", None):
         from iblkit.report.tev import TevClient
@@ -96,8 +98,8 @@ def run(args) -> int:
         if tev is not None:
             tev.close()
     if denoise:
-        res.image = denoise_render(res.image, res.aovs)
-        added = set(GUIDE_AOVS) - set(aovs)          # guides asked for the denoiser only
+        res.image = denoise_render(scene, res)
+        added = set(GUIDE_OUTPUTS) - set(aovs)          # guides asked for the denoiser only
         res.aovs = {k: v for k, v in res.aovs.items() if k not in added}
     with atomic_output_set():
         written = write_render(res, out, preview=args.preview, aovs=bool(aovs))

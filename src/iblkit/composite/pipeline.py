@@ -33,7 +33,8 @@ from iblkit.composite.lighting import check_sun_not_in_environment
 from iblkit.composite.objects import check_objects, load_object_geometry
 from iblkit.composite.outputs import write_composite_outputs
 from iblkit.composite.renders import (HalfRenders, RenderSettings, build_local_meshes, firefly_free,
-                                      local_scene_objects, recover_albedo, render_local_scene)
+                                      local_delta_emission, local_scene_objects, recover_albedo,
+                                      render_local_scene)
 from iblkit.composite.scene import CompositeScene, downsample_scene, load_composite_scene, read_shoot
 from iblkit.errors import IblkitError
 
@@ -101,8 +102,9 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         than 3×, take the dimmer half (:func:`firefly_free`: biased, it removes caustics found
         by rare paths). Default (None): only when the render has no caustic pass (render.caustics
         resolves to other than "photon"); the pixels it changed are counted and warned about.
-    denoise : denoise the objects' shading of the ground with OIDN (render.denoise; see
-        :func:`_denoised`); pixels the objects do not affect keep the plate exactly.
+    denoise : denoise what the objects change with OIDN (render.denoise; see :func:`_denoised`):
+        the objects and their shading of the ground; pixels the objects do not affect keep the
+        plate exactly.
     """
     _check_options(mode, spp, albedo_iterations, albedo_spp)
     t0 = time.perf_counter()
@@ -136,7 +138,8 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
     rho_tex = np.where(cover[..., None] > 0, np.maximum(albedo, 0.0), 0.0).astype(np.float32)
     local_objs = local_scene_objects(meshes, rho_tex, plate)
     t = time.perf_counter()
-    aovs = ("mask",)
+    from iblkit.render.denoise import GUIDE_AOVS
+    aovs = ("mask",) + (GUIDE_AOVS if denoise else ())    # the denoiser's guides and split (render.denoise)
     without = render_local_scene(cs.camera, cs.lighting, local_objs, [], settings, aovs=aovs)
     timings["render_without_s"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -154,7 +157,12 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
         warns.append(f"the dimmer-half rule changed {n_fire} local-scene pixels (biased: it takes out caustics "
                      "found by rare paths)")
     if denoise:
-        comp = _denoised(mode, plate, with_, without, R1, R0, object_mask, local_cov, comp)
+        from iblkit.render.denoise import emission_spp
+        t = time.perf_counter()
+        E1 = local_delta_emission(cs.camera, cs.lighting, local_objs, cs.objects, settings, with_.aovs,
+                                  emission_spp(settings.spp))
+        comp = _denoised(mode, plate, with_, without, R1, R0, object_mask, local_cov, comp, E1)
+        timings["denoise_s"] = time.perf_counter() - t
 
     stats = _stats(cs, comp, plate, R0, cover, albedo, object_mask, relnoise, timings, n_fire, sun_in_env)
     stats["no_light_pixels"] = no_light
@@ -231,25 +239,47 @@ def _caustic_pass_on(cs: CompositeScene) -> bool:
     return caustic_pass_applies(cs.caustics, has_disk, [o.get("material") for o in cs.objects])
 
 
-def _denoised(mode, plate, with_, without, R1, R0, object_mask, local_cov, comp):
-    """The composite with the objects' shading on the ground denoised by OIDN (render.denoise), taken
-    only where the objects change the render: elsewhere (:func:`render_difference` = 0, no coverage)
-    it stays the plate, exactly as without.
+def _denoised(mode, plate, with_, without, R1, R0, object_mask, local_cov, comp, E1):
+    """The composite with what the objects change denoised by OIDN (render.denoise), taken only where
+    the objects change the render: elsewhere (:func:`render_difference` = 0, no coverage) it stays the
+    plate, exactly as without.
 
-    What is denoised is the shading ratio R1 / R0 of the local scene with and without the objects:
-    it holds the shadows and the caustics but not the ground's texture (it cancels), and R1 = ratio ×
-    R0 keeps the correlation of the two renders' shared random numbers, which makes their difference
-    far less noisy than either (two renders denoised apart lose it; the composite denoised as a whole
-    changes the plate's own detail). The objects' own pixels keep their samples: measured
-    (bench/denoise.py), OIDN did not lower their error."""
+    Both renders are split as render.denoise does, R = E + S + N (light seen through delta lobes, the
+    sun's direct light at the first non-delta vertex, the rest), and only N is denoised:
+
+    * where the objects cover a pixel, R1 → OIDN(N1) + S1 + E1, with E1 re-estimated on the mirror
+      and glass pixels by the delta-emission pass (render.denoise.denoise_split);
+    * on the ground, R1 → S1 + OIDN(N1 / N0) · N0. The ratio N1 / N0 holds the objects' soft
+      shadows, interreflections and caustics but not the ground's texture (it cancels), and it keeps
+      the two renders' shared random numbers, which make it far less noisy than either. The sun's
+      shadow S1 is sharp and noise-free already, and no guide would keep a denoiser from blurring
+      it, so it is not denoised.
+    """
+    from scipy import ndimage
+
     from iblkit.composite.differential import render_difference
-    from iblkit.render.denoise import denoise_oidn
+    from iblkit.render.denoise import denoise_oidn, denoise_split
     affected = (render_difference(R1, R0) != 0).any(-1) | (object_mask > 0)
-    lit = (R0 > 0).all(-1)
-    ratio = np.where(lit[..., None], R1 / np.where(lit[..., None], R0, 1.0), 1.0)
-    ratio_dn = denoise_oidn(np.maximum(ratio, 0.0).astype(np.float32))
-    R1_dn = np.where((lit & (object_mask <= 0))[..., None], ratio_dn * R0, R1)
-    dn, _ = _composite(mode, plate, with_, without, R1_dn, R0, object_mask, local_cov)
+    a1, a0 = with_.aovs, without.aovs
+    S1, S0 = a1["denoise_sun"].astype(np.float64), a0["denoise_sun"].astype(np.float64)
+    N1 = np.maximum(R1 - a1["denoise_emission"] - S1, 0.0)
+    N0 = np.maximum(R0 - a0["denoise_emission"] - S0, 0.0)
+    lit = (N0 > 0).all(-1)
+    ratio = np.where(lit[..., None], N1 / np.where(lit[..., None], N0, 1.0), 1.0)
+    # under the objects the ratio means nothing: it takes the nearest ground pixel's, so that the
+    # denoiser sees no edge there, and the guides mark the objects' outline (their own albedo and
+    # normals beside a flat mid-gray ground) so that contact shadows keep their edge
+    on_obj = object_mask > 0
+    if on_obj.any() and not on_obj.all():
+        near = ndimage.distance_transform_edt(on_obj, return_distances=False, return_indices=True)
+        ratio = ratio[near[0], near[1]]
+    guide = np.where(on_obj[..., None], a1["denoise_albedo"], np.float32(0.5)).astype(np.float32)
+    ratio_dn = denoise_oidn(ratio.astype(np.float32), guide, a1["denoise_normal"])
+    ground_dn = S1 + ratio_dn * N0 + a1["denoise_emission"]
+    objects_dn = denoise_split(R1, a1, E1)
+    ground = ~on_obj & lit
+    R1_dn = np.where(on_obj[..., None], objects_dn, np.where(ground[..., None], ground_dn, R1))
+    dn, _ = _composite(mode, plate, with_, without, R1_dn.astype(np.float32), R0, object_mask, local_cov)
     return np.where(affected[..., None], dn, comp).astype(np.float32)
 
 

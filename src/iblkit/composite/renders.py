@@ -200,6 +200,17 @@ def render_local_scene(camera: Camera, lighting: Lighting, local_objects: list[d
     return HalfRenders(mean(a.image, b.image), a.image, b.image, aov, a.object_names, a.seconds + b.seconds)
 
 
+def local_delta_emission(camera: Camera, lighting: Lighting, local_objects: list[dict], objects: list[dict],
+                         settings: RenderSettings, aovs: dict, spp: int) -> np.ndarray:
+    """The light seen through the objects' mirrors and glass, re-estimated with *spp* samples per
+    pixel where they are the first hit (render.denoise.delta_emission_pass) for the render of
+    :func:`render_local_scene` whose AOVs (with render.denoise.GUIDE_AOVS) are *aovs*."""
+    from iblkit.render.denoise import delta_emission_pass
+    scene = render_scene_dict(camera, lighting, local_objects, objects, settings)
+    E, _ = delta_emission_pass(scene, aovs, int(spp), seed=int(settings.seed))
+    return E
+
+
 def export_render_scene(path, scene: dict) -> Path:
     """Write a render scene dict (:func:`render_scene_dict`) as a scene file beside its data.
 

@@ -12,7 +12,9 @@ from iblkit.errors import IblkitError
 from iblkit.render.schema import read_scene_file, validate_scene
 
 DEFAULT_AOVS = ("albedo", "normal", "depth", "mask")
-KNOWN_AOVS = ("albedo", "normal", "depth", "mask", "denoise_albedo", "denoise_normal", "denoise_weight")
+COMPONENTS = (None, "delta_emission")
+KNOWN_AOVS = ("albedo", "normal", "depth", "mask", "denoise_albedo", "denoise_normal", "denoise_weight",
+              "denoise_specular", "denoise_emission")
 DEFAULT_SPP = 64
 MAX_BUDGET_SPP = 1 << 20
 
@@ -182,7 +184,8 @@ def _with_overrides(scene: Scene, spp, seed, time_budget, max_depth, crop=None) 
 
 def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_AOVS,
            time_budget: float | None = None, max_depth: int | None = None,
-           crop=None, passes: tuple[int, int] | None = None, on_pass=None) -> RenderResult:
+           crop=None, passes: tuple[int, int] | None = None, on_pass=None,
+           component: str | None = None) -> RenderResult:
     """Render *scene* (a :class:`Scene`, path or dict) with the ``iblpath`` integrator.
 
     spp : samples per pixel (default: the scene's ``render.spp``). With a time budget it is
@@ -193,8 +196,9 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
         last pass's rate, then one shorter power-of-two pass takes what is left (at least one
         pass). The N samples taken equal the fixed-spp run of N (same seed, same image).
     aovs : any of "albedo", "normal", "depth", "mask" (first camera hit; mask = coverage), and
-        "denoise_albedo", "denoise_normal", "denoise_weight" (the denoiser's guides, through
-        mirrors and glass; render.denoise).
+        "denoise_albedo", "denoise_normal", "denoise_weight", "denoise_specular" (the denoiser's
+        guides, through mirrors and glass) and "denoise_emission" (which also gives "denoise_sun":
+        the parts of the image render.denoise keeps apart).
     max_depth : overrides ``render.max_depth`` (Mitsuba convention, 2 = direct only).
     crop : (row0, col0, height, width): render only this window of the frame (the pixels the
         full frame has there, up to noise: the random numbers differ).
@@ -205,6 +209,9 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
         chunks across machines. Not with a time budget.
     on_pass : called after each pass as on_pass(rgb (H, W, 3) float32, spp so far, passes so far)
         with the mean so far (a progressive preview, e.g. :class:`iblkit.report.tev.TevClient`).
+    component : None (the image), or "delta_emission": only the light reached from the camera
+        through perfect mirrors and glass (emitters seen directly or in them; no lighting of a
+        surface), which render.denoise re-estimates with more samples.
     """
     from iblkit._mitsuba import mitsuba
     from iblkit.render.build import build_mitsuba_scene
@@ -216,6 +223,8 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
                                "from the composite's composite.json")
     sc = _with_overrides(base_scene, spp, seed, time_budget, max_depth, crop)
     aovs = tuple(aovs or ())
+    if component not in COMPONENTS:
+        raise IblkitError(f"unknown render component {component!r}", hint="use None or 'delta_emission'")
     for a in aovs:
         if a not in KNOWN_AOVS:
             from iblkit.validate import did_you_mean
@@ -229,7 +238,7 @@ def render(scene, spp: int | None = None, seed: int | None = None, aovs=DEFAULT_
         first, last = _pass_range(passes, len(schedule), budget, sc)
         schedule = schedule[first:last]
     mi = mitsuba()
-    mscene, integ, names = build_mitsuba_scene(sc, aovs)
+    mscene, integ, names = build_mitsuba_scene(sc, aovs, delta_emission_only=component == "delta_emission")
     base_scene._env_cache = sc._env_cache          # a Scene reused across renders loads its probe once
     base_scene._env_mapping = sc._env_mapping
     acc, taken, k, seconds = _render_passes(mi, mscene, integ, schedule, r["seed"], budget, bar_total=(
@@ -321,9 +330,10 @@ def _split_aovs(out: np.ndarray, aovs: tuple, names: list) -> tuple[np.ndarray, 
         if g in aovs:
             res_aovs[g] = np.ascontiguousarray(out[..., c:c + 3])
             c += 3
-    if "denoise_weight" in aovs:
-        res_aovs["denoise_weight"] = np.ascontiguousarray(out[..., c])
-        c += 1
+    for g in ("denoise_weight", "denoise_specular"):
+        if g in aovs:
+            res_aovs[g] = np.ascontiguousarray(out[..., c])
+            c += 1
     if "depth" in aovs:
         res_aovs["depth"] = out[..., c]
         c += 1
@@ -336,6 +346,10 @@ def _split_aovs(out: np.ndarray, aovs: tuple, names: list) -> tuple[np.ndarray, 
         idx = np.argmax(m, axis=-1).astype(np.int32) if len(names) else np.zeros(m.shape[:2], np.int32)
         res_aovs["index"] = np.where(m.max(axis=-1, initial=0.0) > 0, idx, -1).astype(np.int32)
         c += len(names)
+    if "denoise_emission" in aovs:      # accumulated along the path (render.denoise's split)
+        res_aovs["denoise_emission"] = np.ascontiguousarray(out[..., c:c + 3])
+        res_aovs["denoise_sun"] = np.ascontiguousarray(out[..., c + 3:c + 6])
+        c += 6
     return image, res_aovs
 
 

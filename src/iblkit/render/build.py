@@ -232,8 +232,11 @@ def _shape_dict(mi, o: dict, key: str, scene_src=None) -> dict | object:
     raise AssertionError(kind)  # pragma: no cover
 
 
-def build_mitsuba_scene(scene, aovs=()):
+def build_mitsuba_scene(scene, aovs=(), delta_emission_only: bool = False):
     """Build the Mitsuba scene and the ``iblpath`` integrator for a validated scene.
+
+    delta_emission_only : the integrator returns only the light seen through delta lobes
+    (render's ``component="delta_emission"``; no caustic map is built for it).
 
     Returns (mi_scene, integrator, object_names).
     """
@@ -246,7 +249,8 @@ def build_mitsuba_scene(scene, aovs=()):
     cfg = _integ.IntegratorConfig(max_depth=spec["render"]["max_depth"], rr_depth=spec["render"]["rr_depth"],
                                   aovs=tuple(aovs),
                                   emitter_nee=spec["render"]["env_sampling"] == "importance",
-                                  caustics=spec["render"]["caustics"])
+                                  caustics=spec["render"]["caustics"],
+                                  delta_emission_only=bool(delta_emission_only))
     cfg.lookups = disk_lookups(spec) + positional
     shapes, flags = shape_entries(mi, scene)
     d.update(shapes)
@@ -457,7 +461,8 @@ def _integrator(mi, mscene, cfg, flags: dict, has_env: bool, spec: dict):
     cfg.absorbing = [(shapes[s], a) for s, a in flags["absorbing"] if s in shapes]
     cfg.see_through = [shapes[s] for s in flags["captured"] if s in shapes]
     cfg.mask_shapes = [(names[i], shapes.get(f"obj{i}")) for i in range(len(names))]
-    cfg.caustics = caustics_mode(spec, cfg.lookups)
+    # the delta-emission pass stops at the first non-delta vertex: no receiver, no caustic map
+    cfg.caustics = "path" if cfg.delta_emission_only else caustics_mode(spec, cfg.lookups)
     if cfg.caustics == "photon":
         cfg.caustic_map = _caustic_map(mscene, spec, shapes, cfg.lookups[0])
     key = _integ.new_config(cfg)

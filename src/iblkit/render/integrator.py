@@ -53,6 +53,7 @@ class IntegratorConfig:
     aovs: tuple = ()
     caustics: str = "path"            # "off": after a diffuse vertex, specular surfaces absorb the ray
     caustic_map: object = None        # "photon": a render.caustics.CausticMap (its paths are skipped here)
+    delta_emission_only: bool = False  # the light seen through delta lobes only (render.denoise's AA pass)
 
 
 _CONFIGS: dict[int, IntegratorConfig] = {}
@@ -174,7 +175,16 @@ def _make_class(mi_module):
             from_receiver = mi.Bool(False)
             prev_spec = mi.Bool(False)
             n_aov = len(self._aov_names)
-            aov = [mi.Float(0.0) for _ in range(n_aov)]
+            aov = [mi.Float(0.0) for _ in range(n_aov - 6 * int("denoise_emission" in cfg.aovs))]
+            # the split render.denoise takes apart (accumulated along the path): the light reached from
+            # the camera through delta lobes only (emitters seen directly, in mirrors, through glass),
+            # and the distant disk lights' direct light at the first non-delta vertex
+            split = "denoise_emission" in cfg.aovs
+            em_only = cfg.delta_emission_only
+            spec_chain = mi.Bool(True)           # every vertex so far was a delta lobe
+            first_rough = mi.Bool(True)          # no non-delta vertex lies behind this one
+            em_acc = mi.Spectrum(0.0)
+            sun_acc = mi.Spectrum(0.0)
 
             pi = scene.ray_intersect_preliminary(ray, coherent=True, active=active)
             if dr.hint(len(cfg.camera_hidden) > 0, mode="scalar"):
@@ -208,7 +218,10 @@ def _make_class(mi_module):
                         w_em = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, em_pdf))
                     else:
                         w_em = mi.Float(1.0)
-                    L += beta * w_em * ds.emitter.eval(si, active)
+                    c_em = beta * w_em * ds.emitter.eval(si, active)
+                    L += c_em
+                    if dr.hint(split, mode="scalar"):
+                        em_acc += dr.select(spec_chain, c_em, 0.0)
                 escaped = active & ~si.is_valid()
                 for lk in cfg.lookups:
                     # light from outside the geometry, seen from the ray's origin along its direction
@@ -218,7 +231,13 @@ def _make_class(mi_module):
                         escaped_lk = escaped
                     Le = lk.eval(seg_o, ray.d, camera_ray, escaped_lk)
                     w_lk = dr.select(prev_delta, 1.0, mis_weight(prev_pdf, lk.pdf(seg_o, ray.d, escaped)))
-                    L += dr.select(escaped_lk, beta * w_lk * Le, 0.0)
+                    c_lk = dr.select(escaped_lk, beta * w_lk * Le, 0.0)
+                    L += c_lk
+                    if dr.hint(split, mode="scalar"):
+                        em_acc += dr.select(spec_chain, c_lk, 0.0)
+                        if dr.hint(isinstance(lk, DiskLights), mode="scalar"):
+                            # a BSDF sample from the first non-delta vertex that found a disk light
+                            sun_acc += dr.select(~spec_chain & first_rough & ~prev_delta, c_lk, 0.0)
 
                 if dr.hint(use_cm, mode="scalar"):
                     # the photon pass's caustic light, reflected at a receiver vertex
@@ -231,12 +250,20 @@ def _make_class(mi_module):
                     prev_spec = spec_here
 
                 active_next = active & si.is_valid() & (depth + 1 < self.max_depth)
+                if dr.hint(em_only, mode="scalar"):
+                    # the delta-emission pass: the path ends at its first non-delta vertex
+                    active_next &= mi.has_flag(bsdf.flags(), mi.BSDFFlags.Delta) & \
+                        ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
                 if dr.hint(cfg.caustics == "off", mode="scalar"):
                     # Cycles' caustic filter, for comparisons with its *_nocaustics renders: a purely
                     # specular surface reached after a diffuse (or glossy) vertex absorbs the ray
                     delta_only = ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
                     active_next &= ~(after_diffuse & delta_only)
                 active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+                if dr.hint(em_only, mode="scalar"):
+                    active_em = mi.Bool(False)
+                if dr.hint(split, mode="scalar"):
+                    at_first_rough = active_em & spec_chain     # NEE here is the first vertex's direct light
 
                 # ---- NEE: Mitsuba emitters (envmap, area lights)
                 if dr.hint(cfg.has_emitters and cfg.emitter_nee, mode="scalar"):
@@ -261,7 +288,10 @@ def _make_class(mi_module):
                     act &= dr.any(bv != 0.0) & dr.any(Le != 0.0)
                     vis = act & self._unoccluded(scene, si.spawn_ray(d), act)
                     w = mis_weight(lk_pdf, bp)
-                    L += dr.select(vis, beta * w * bv * Le / lk_pdf, 0.0)
+                    c_nl = dr.select(vis, beta * w * bv * Le / lk_pdf, 0.0)
+                    L += c_nl
+                    if dr.hint(split and isinstance(lk, DiskLights), mode="scalar"):
+                        sun_acc += dr.select(at_first_rough, c_nl, 0.0)
 
                 # ---- BSDF sample: continue the path
                 bs, bw = bsdf.sample(bsdf_ctx, si, sampler.next_1d(), sampler.next_2d(), active_next)
@@ -271,6 +301,9 @@ def _make_class(mi_module):
                 prev_si = mi.Interaction3f(dr.detach(si, True))
                 prev_pdf = bs.pdf
                 prev_delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+                if dr.hint(split, mode="scalar"):
+                    first_rough = spec_chain      # true while the vertex just left is the first non-delta one
+                    spec_chain &= prev_delta
                 after_diffuse |= active_next & ~prev_delta
 
                 beta_max = dr.max(beta)
@@ -295,6 +328,8 @@ def _make_class(mi_module):
                 depth[active] += 1
                 active = active_next
 
+            if dr.hint(split, mode="scalar"):
+                aov += [em_acc.x, em_acc.y, em_acc.z, sun_acc.x, sun_acc.y, sun_acc.z]
             return L, mi.Bool(True), aov
 
         def _absorption(self, si, ray):
@@ -324,14 +359,16 @@ def _make_class(mi_module):
             if "normal" in names:
                 n = dr.select(valid, si.sh_frame.n, 0.0)
                 out += [n.x, n.y, n.z]
-            if "denoise_albedo" in names or "denoise_normal" in names or "denoise_weight" in names:
-                g_alb, g_nrm, g_w = self._denoise_guides(scene, si, ray, valid)
+            if any(n in names for n in ("denoise_albedo", "denoise_normal", "denoise_weight", "denoise_specular")):
+                g_alb, g_nrm, g_w, g_s = self._denoise_guides(scene, si, ray, valid)
                 if "denoise_albedo" in names:
                     out += [g_alb.x, g_alb.y, g_alb.z]
                 if "denoise_normal" in names:
                     out += [g_nrm.x, g_nrm.y, g_nrm.z]
                 if "denoise_weight" in names:
                     out += [g_w]
+                if "denoise_specular" in names:
+                    out += [g_s]
             if "depth" in names:
                 out += [dr.select(valid, si.t, 0.0)]
             if "mask" in names:
@@ -346,19 +383,22 @@ def _make_class(mi_module):
             to the first other surface, or out of the scene, where the guide albedo is the light
             seen there clipped to [0, 1] and the normal 0. Without this a mirror sphere's guides
             are flat and the denoiser blurs the reflected picture. The third value is 1 where the
-            first hit is neither (where render.denoise takes the denoised value)."""
+            first hit is neither, the fourth 1 where it is a mirror or glass (where render.denoise
+            re-estimates the light seen through them with more samples)."""
             ctx = mi.BSDFContext()
             w = mi.Spectrum(1.0)
             alb = mi.Spectrum(0.0)
             nrm = mi.Vector3f(0.0)
             act = mi.Bool(valid)
             weight = mi.Float(0.0)
+            specular = mi.Float(0.0)
             for k in range(max_chain + 1):
                 bsdf = si.bsdf(ray)
                 delta = act & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Delta) & \
                     ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
                 if k == 0:
                     weight = dr.select(act & ~delta, 1.0, 0.0)
+                    specular = dr.select(delta, 1.0, 0.0)
                 stop = act & ~delta if k < max_chain else act
                 alb = dr.select(stop, w * bsdf.eval_diffuse_reflectance(si, stop), alb)
                 nrm = dr.select(stop, si.sh_frame.n, nrm)
@@ -377,7 +417,7 @@ def _make_class(mi_module):
                     Le += lk.eval(ray.o, ray.d, mi.Bool(False), out_)
                 alb = dr.select(out_, w * dr.clip(Le, 0.0, 1.0), alb)
                 act = delta & si.is_valid()
-            return dr.clip(alb, 0.0, 1.0), nrm, weight
+            return dr.clip(alb, 0.0, 1.0), nrm, weight, specular
 
     return IblPathIntegrator
 
@@ -394,8 +434,13 @@ def _aov_channel_names(cfg: IntegratorConfig) -> list[str]:
         names += ["denoise_normal.X", "denoise_normal.Y", "denoise_normal.Z"]
     if "denoise_weight" in cfg.aovs:
         names += ["denoise_weight.W"]
+    if "denoise_specular" in cfg.aovs:
+        names += ["denoise_specular.W"]
     if "depth" in cfg.aovs:
         names += ["depth.T"]
     if "mask" in cfg.aovs:
         names += [f"mask.{i}" for i in range(len(cfg.mask_shapes))]
+    if "denoise_emission" in cfg.aovs:      # accumulated along the path: after the first-hit AOVs
+        names += ["denoise_emission.R", "denoise_emission.G", "denoise_emission.B",
+                  "denoise_sun.R", "denoise_sun.G", "denoise_sun.B"]
     return names
