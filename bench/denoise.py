@@ -16,14 +16,16 @@ RMSE against (A + B)/2 is printed beside it). The sun disk seen in a mirror or g
 (sun-dev's is 10⁵× the plate's mean) would be the whole score: the 0.1 % brightest pixels of
 the reference are left out of every region (:func:`glints`).
 
-1. render-xcheck, full frame, 64 spp (seed 1): whole frame; the pixels whose first camera hit is
-   a non-specular surface (where the denoised value is taken: ``denoise_weight`` = 1); the rest
-   (mirror, glass, directly seen environment: kept as rendered).
-2. A composite: sun-dev at 1/4 size (160×90, its truth light, as tests/composite/test_sun_dev.py),
-   64 spp, with and without ``denoise``; reference: two composites at ``--ref-spp`` with other
-   seeds. Over the pixels the objects affect; and the plate reproduced bit for bit elsewhere.
+1. render-xcheck, full frame, 64 spp (seed 1): the plain render; OIDN on the noisy part N only
+   with the render's own E and S put back; and ``--denoise`` as shipped (E re-estimated on the
+   mirror and glass pixels by the delta-emission pass). Regions: the whole frame, the pixels whose
+   first hit is a non-specular surface, and those whose first hit is a mirror or glass.
+2. A composite: sun-dev at 1/``--factor`` size (default 4: 160×90, its truth light, as
+   tests/composite/test_sun_dev.py), 64 spp, with and without ``denoise``; reference: two composites
+   at ``--ref-spp`` with other seeds. Over the pixels the objects affect (the ground and the
+   objects apart); and the plate reproduced bit for bit elsewhere.
 
-Run: ``python bench/denoise.py [--ref-spp 512] [--skip-xcheck] [--skip-composite]``.
+Run: ``python bench/denoise.py [--ref-spp 512] [--factor 4] [--skip-xcheck] [--skip-composite]``.
 """
 from __future__ import annotations
 
@@ -68,7 +70,7 @@ def _rows(images, A, B, regions):
         rows.append(row)
     ratio = ["ratio (target ≥ 4)"]
     for k in range(len(regions)):
-        a, b = float(rows[0][1 + 2 * k]), float(rows[1][1 + 2 * k])
+        a, b = float(rows[0][1 + 2 * k]), float(rows[-1][1 + 2 * k])
         ratio += [f"{a / b:.2f}×", ""]
     rows.append(ratio)
     return rows
@@ -77,35 +79,42 @@ def _rows(images, A, B, regions):
 def xcheck(ref_spp: int):
     from iblkit.io import read_image
     from iblkit.render import load_scene, render
-    from iblkit.render.denoise import GUIDE_AOVS, denoise_render
+    from iblkit.render.denoise import GUIDE_AOVS, delta_emission_pass, denoise_split, emission_spp
     sc = load_scene(DATA / "render-xcheck" / "scene.json")
     refs = [render(sc, spp=ref_spp, seed=s, aovs=()).image.astype(np.float64) for s in (101, 102)]
     res = render(sc, spp=SPP, seed=1, aovs=GUIDE_AOVS)
     t = time.perf_counter()
-    den = denoise_render(res.image, res.aovs).astype(np.float64)
-    dt = time.perf_counter() - t
+    own = denoise_split(res.image, res.aovs).astype(np.float64)
+    t_oidn = time.perf_counter() - t
+    t = time.perf_counter()
+    E, where = delta_emission_pass(sc, res.aovs, emission_spp(SPP), seed=1)
+    t_pass = time.perf_counter() - t
+    den = denoise_split(res.image, res.aovs, E).astype(np.float64)
     x = res.image.astype(np.float64)
-    w = res.aovs["denoise_weight"]
+    w, spec = res.aovs["denoise_weight"], res.aovs["denoise_specular"]
     sel3 = lambda m: np.repeat(m[..., None], 3, axis=-1)  # noqa: E731
     g = ~glints(*refs)
     regions = [("whole frame", g), ("non-specular first hit", sel3(w >= 1.0) & g),
-               ("mirror, glass, sky", sel3(w < 1.0) & g)]
+               ("mirror, glass", sel3(spec > 0) & g)]
     head = ["image"] + [f"{r} {k}" for r, _ in regions for k in ("RMSE", "vs (A+B)/2")]
+    rows = _rows([("render", x), ("render --denoise", den)], *refs, regions)
+    rows.insert(1, _rows([("render", x), ("OIDN on N, the render's own E", own)], *refs, regions)[1])
     print_table(f"render-xcheck 480×270 at {SPP} spp vs iblkit 2 × {ref_spp} spp: relative RMSE "
-                f"(denoise {dt:.1f} s)", head, _rows([("render", x), ("render --denoise", den)], *refs, regions))
+                f"(render {res.seconds:.1f} s; --denoise adds the delta-emission pass at {emission_spp(SPP)} spp "
+                f"over {int(where.sum())} mirror/glass pixels, {t_pass:.1f} s, and OIDN, {t_oidn:.1f} s)", head, rows)
     cyc = read_image(DATA / "render-xcheck" / "cycles_render.exr").astype(np.float64)
     R = (refs[0] + refs[1]) / 2
-    gl = ~glints(*refs)
     print(f"(our reference vs Cycles' 4096 spp, glints out: relative RMSE "
-          f"{np.sqrt(np.mean(((R - cyc) ** 2)[gl])) / cyc[gl].mean():.3f}, "
-          f"{np.mean(w >= 1.0):.1%} of the pixels have a non-specular first hit)")
+          f"{np.sqrt(np.mean(((R - cyc) ** 2)[g])) / cyc[g].mean():.3f}, "
+          f"{np.mean(w >= 1.0):.1%} of the pixels have a non-specular first hit, {np.mean(spec > 0):.1%} a mirror "
+          "or glass)")
 
 
-def composite(ref_spp: int, factor: int = 4):
+def composite(ref_spp: int, factor: int = 4, shoot_name: str = "sun-dev"):
     from _fixtures import downsampled_scene, truth_lighting
     from iblkit.composite import composite_scene
     from iblkit.composite.differential import render_difference
-    shoot = DATA / "sun-dev"
+    shoot = DATA / shoot_name if (DATA / shoot_name).is_dir() else _HERE / "shoots" / shoot_name
     lighting = truth_lighting(shoot)
 
     def run(spp, seed, denoise=False):
@@ -124,7 +133,8 @@ def composite(ref_spp: int, factor: int = 4):
     regions = [("affected", sel), ("ground", sel & ~obj), ("objects", sel & obj)]
     rows = _rows([("composite", plain.composite.astype(np.float64)),
                   ("composite --denoise", den.composite.astype(np.float64))], *refs, regions)
-    print_table(f"sun-dev composite 160×90 at {SPP} spp vs iblkit 2 × {ref_spp} spp, over the {int(affected.sum())} "
+    h, w = plain.plate.shape[:2]
+    print_table(f"{shoot_name} composite {w}×{h} at {SPP} spp vs iblkit 2 × {ref_spp} spp, over the {int(affected.sum())} "
                 f"pixels the objects affect: relative RMSE (times: {t0:.0f} s, with --denoise {t1:.0f} s)",
                 ["image"] + [f"{r} {k}" for r, _ in regions for k in ("RMSE", "vs (A+B)/2")], rows)
     none = (render_difference(den.render_with, den.render_without) == 0).all(-1) & (den.object_mask <= 0)
@@ -138,12 +148,13 @@ def main(argv=None):
     ap.add_argument("--ref-spp", type=int, default=512, help="samples of each of the two reference renders")
     ap.add_argument("--skip-xcheck", action="store_true")
     ap.add_argument("--skip-composite", action="store_true")
-    ap.add_argument("--factor", type=int, default=4, help="the composite at 1/factor of sun-dev's 640×360")
+    ap.add_argument("--factor", type=int, default=4, help="the composite at 1/factor of the shoot's size")
+    ap.add_argument("--shoot", default="sun-dev", help="sun-dev (shared data) or glass-dev (bench/shoots), same layout")
     a = ap.parse_args(argv)
     if not a.skip_xcheck:
         xcheck(a.ref_spp)
     if not a.skip_composite:
-        composite(a.ref_spp, a.factor)
+        composite(a.ref_spp, a.factor, a.shoot)
 
 
 if __name__ == "__main__":

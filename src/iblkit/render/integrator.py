@@ -178,7 +178,8 @@ def _make_class(mi_module):
             aov = [mi.Float(0.0) for _ in range(n_aov - 6 * int("denoise_emission" in cfg.aovs))]
             # the split render.denoise takes apart (accumulated along the path): the light reached from
             # the camera through delta lobes only (emitters seen directly, in mirrors, through glass),
-            # and the distant disk lights' direct light at the first non-delta vertex
+            # and the distant disk lights' light at the first non-delta vertex, direct (next-event
+            # estimation, MIS hits) and through mirrors and glass (the caustic pass)
             split = "denoise_emission" in cfg.aovs
             em_only = cfg.delta_emission_only
             spec_chain = mi.Bool(True)           # every vertex so far was a delta lobe
@@ -244,7 +245,10 @@ def _make_class(mi_module):
                     on_map = active & si.is_valid()
                     spec_here = on_map & cm.is_specular(si.shape)
                     recv_here = on_map & cm.is_receiver(si.shape)
-                    L += dr.select(recv_here, beta * cm.radiance(si, pi.prim_uv, bsdf, recv_here), 0.0)
+                    c_cm = dr.select(recv_here, beta * cm.radiance(si, pi.prim_uv, bsdf, recv_here), 0.0)
+                    L += c_cm
+                    if dr.hint(split, mode="scalar"):
+                        sun_acc += dr.select(spec_chain, c_cm, 0.0)   # the caustic pass's, at the first receiver
                     skip_nee = from_receiver & spec_here   # a narrow rough vertex in a covered chain
                     from_receiver = dr.select(spec_here, from_receiver, recv_here)
                     prev_spec = spec_here
