@@ -101,6 +101,35 @@ def _sphere(bpy, name, center, radius, mat):
     return ob
 
 
+def _glass_sphere(bpy, name, center, radius, mat, segments=512, rings=256):
+    """A glass sphere as a smooth-shaded UV-sphere mesh (512 × 256: silhouette within 6 µm of r 0.3 m).
+
+    Not the point-cloud sphere that :func:`_sphere` makes: with that primitive Cycles 5.0.1 gets
+    light through a dielectric wrong (measured on this shoot: the environment light the glass adds
+    on the ground next to it is +0.07 to +0.15 of the plate, where an independent numpy tracer, the
+    mesh sphere and iblkit agree on 0.00 to 0.05; docs/design.md, "glass-dev"), consistent with its
+    self-intersection rule skipping the primitive a ray leaves from, so a ray refracted into the
+    sphere never finds its way out. Opaque spheres (diffuse, the probe's mirror) keep the point."""
+    from render_cycles import w_to_blender
+    me = bpy.data.meshes.new(name)
+    verts = [w_to_blender((center[0] + radius * math.sin(math.pi * i / rings) * math.cos(2 * math.pi * j / segments),
+                           center[1] + radius * math.cos(math.pi * i / rings),
+                           center[2] + radius * math.sin(math.pi * i / rings) * math.sin(2 * math.pi * j / segments)))
+             for i in range(1, rings) for j in range(segments)]
+    top, bottom = len(verts), len(verts) + 1
+    verts += [w_to_blender((center[0], center[1] + radius, center[2])), w_to_blender((center[0], center[1] - radius, center[2]))]
+    idx = lambda i, j: (i - 1) * segments + j % segments  # noqa: E731  (ring i = 1 … rings − 1)
+    faces = [(top, idx(1, j + 1), idx(1, j)) for j in range(segments)]
+    faces += [(idx(i, j), idx(i, j + 1), idx(i + 1, j + 1), idx(i + 1, j)) for i in range(1, rings - 1) for j in range(segments)]
+    faces += [(bottom, idx(rings - 1, j), idx(rings - 1, j + 1)) for j in range(segments)]
+    me.from_pydata(verts, [], faces)
+    me.shade_smooth()
+    me.materials.append(mat)
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(ob)
+    return ob
+
+
 def _diffuse(color):
     def build(nt):
         b = nt.nodes.new("ShaderNodeBsdfDiffuse")
@@ -266,14 +295,17 @@ def cycles_stage(work: Path, texture: Path, env: Path, spp: int):
         _render(bpy, spp, s, work / f"plate_{s}.exr", log)
     glass = _node_material(bpy, "glass", lambda nt: _glass(nt, GLASS["ior"]))
     diff = _node_material(bpy, "diffuse", _diffuse(DIFFUSE["reflectance"]))
-    objs = [_sphere(bpy, GLASS["name"], GLASS["center"], GLASS["radius"], glass),
+    objs = [_glass_sphere(bpy, GLASS["name"], GLASS["center"], GLASS["radius"], glass),
             _sphere(bpy, DIFFUSE["name"], DIFFUSE["center"], DIFFUSE["radius"], diff)]
     for s in (0, 1):
         _render(bpy, spp, s, work / f"composite_{s}.exr", log)
     # object coverage: the objects emit 1, nothing else is seen, no bounces
     white = _node_material(bpy, "white", _emission((1.0, 1.0, 1.0)))
     for o in objs:
-        o.modifiers["points"].node_group.nodes["Set Material"].inputs["Material"].default_value = white
+        if "points" in o.modifiers:
+            o.modifiers["points"].node_group.nodes["Set Material"].inputs["Material"].default_value = white
+        else:
+            o.data.materials[0] = white
     ground.visible_camera = False
     bpy.context.scene.world = None
     _settings(bpy, cam["width"], cam["height"], bounces=0)
@@ -395,8 +427,10 @@ def package(work: Path, out: Path, texture: Path, env: Path, spp: int):
                                                    "albedo = value / 255 (linear)"}},
              "sensor": SENSOR, "render": {"engine": f"Cycles CPU (bpy {cyc.get('blender')})", "pixel_filter": "box, 1 px",
                                           "max_bounces": 8, "caustics": True, "denoise": False,
-                                          "adaptive_sampling": False, "composite_spp": 2 * spp,
-                                          "probe_spp": 2 * spp, "gray_spp": spp},
+                                          "adaptive_sampling": False,
+                                          # the counts the renders used (cycles.json), not --spp of this call
+                                          "composite_spp": 2 * cyc["composite_0"]["spp"],
+                                          "probe_spp": cyc["probe"]["spp"], "gray_spp": cyc["gray"]["spp"]},
              "composite_seeds": [0, 1], "timings": {k: v for k, v in cyc.items() if k != "blender"},
              "objects": scene["objects"],
              "truth_composite_relnoise": "(A-B)/(A+B) of the two seeds' renders; truth_composite = (A+B)/2",
