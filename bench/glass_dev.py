@@ -107,9 +107,9 @@ def _glass_sphere(bpy, name, center, radius, mat, segments=512, rings=256):
     Not the point-cloud sphere that :func:`_sphere` makes: with that primitive Cycles 5.0.1 gets
     light through a dielectric wrong (measured on this shoot: the environment light the glass adds
     on the ground next to it is +0.07 to +0.15 of the plate, where an independent numpy tracer, the
-    mesh sphere and iblkit agree on 0.00 to 0.05; docs/design.md, "glass-dev"), consistent with its
-    self-intersection rule skipping the primitive a ray leaves from, so a ray refracted into the
-    sphere never finds its way out. Opaque spheres (diffuse, the probe's mirror) keep the point."""
+    mesh sphere and iblkit agree on 0.00 to 0.05; docs/design.md, "glass-dev"): its values are those
+    of a sphere whose refracted ray never meets the sphere again (the numpy tracer cut to the entry
+    interface gives them to 0.004). Opaque spheres (diffuse, the probe's mirror) keep the point."""
     from render_cycles import w_to_blender
     me = bpy.data.meshes.new(name)
     verts = [w_to_blender((center[0] + radius * math.sin(math.pi * i / rings) * math.cos(2 * math.pi * j / segments),
