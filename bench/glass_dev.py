@@ -117,10 +117,12 @@ def _glass_sphere(bpy, name, center, radius, mat, segments=512, rings=256):
                            center[2] + radius * math.sin(math.pi * i / rings) * math.sin(2 * math.pi * j / segments)))
              for i in range(1, rings) for j in range(segments)]
     top, bottom = len(verts), len(verts) + 1
-    verts += [w_to_blender((center[0], center[1] + radius, center[2])), w_to_blender((center[0], center[1] - radius, center[2]))]
+    verts += [w_to_blender((center[0], center[1] + radius, center[2])),
+              w_to_blender((center[0], center[1] - radius, center[2]))]
     idx = lambda i, j: (i - 1) * segments + j % segments  # noqa: E731  (ring i = 1 … rings − 1)
     faces = [(top, idx(1, j + 1), idx(1, j)) for j in range(segments)]
-    faces += [(idx(i, j), idx(i, j + 1), idx(i + 1, j + 1), idx(i + 1, j)) for i in range(1, rings - 1) for j in range(segments)]
+    faces += [(idx(i, j), idx(i, j + 1), idx(i + 1, j + 1), idx(i + 1, j))
+              for i in range(1, rings - 1) for j in range(segments)]
     faces += [(bottom, idx(rings - 1, j), idx(rings - 1, j + 1)) for j in range(segments)]
     me.from_pydata(verts, [], faces)
     me.shade_smooth()
