@@ -64,6 +64,25 @@ def test_render_writes_its_set_and_json_carries_warnings(tmp_path, capsys):
         ["env.exr", "o.albedo.exr", "o.exr", "o.png", "scene.json"]
 
 
+def test_render_denoise_writes_the_denoised_image_and_only_the_asked_aovs(tmp_path, capsys):
+    """--denoise: the image is the denoiser's (render.denoise.denoise_render of the same render),
+    the guide and split AOVs it needed are not written, the ones asked for are."""
+    from iblkit.render import load_scene, render
+    from iblkit.render.denoise import GUIDE_AOVS, denoise_render
+    from iblkit.io import read_image
+    scene = _scene(tmp_path, 32, 24)
+    out = tmp_path / "o.exr"
+    assert main(["render", str(scene), "--out", str(out), "--denoise", "--aov", "normal", "--seed", "3",
+                 "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["denoised"] is True
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["env.exr", "o.exr", "o.normal.exr", "scene.json"]
+    res = render(load_scene(scene), spp=4, seed=3, aovs=("normal",) + GUIDE_AOVS)
+    expected = denoise_render(load_scene(scene), res)
+    np.testing.assert_allclose(read_image(out), expected, rtol=1e-5, atol=1e-6)
+    assert not np.allclose(read_image(out), res.image, rtol=1e-3)
+
+
 def test_render_refuses_a_runaway_before_starting_and_force_lets_the_check_pass(tmp_path, capsys):
     scene = _scene(tmp_path, 256, 256)
     rc = main(["render", str(scene), "--out", str(tmp_path / "o.exr"), "--spp", "16777216"])

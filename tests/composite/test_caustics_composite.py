@@ -95,6 +95,11 @@ def test_glass_caustic_in_composite_matches_numpy_reference(shoot, runs):
     assert abs(lum(gained).ravel()[top].mean() / lum(expected).ravel()[top].mean() - 1) < 0.25
     # the focused spot is there: the brightest gained pixel lies among the reference's brightest
     assert np.argmax(np.where(shadow, lum(gained), -1.0)) in set(top.tolist())
+    # and denoising keeps it (the caustic pass's light is kept out of the denoiser: blurred, the
+    # spot's brightest pixels lost a third of their light)
+    gained_dn = res["denoised"].composite - off.composite - (env[0] - env[1])
+    np.testing.assert_allclose(gained_dn[shadow].sum(0) / expected[shadow].sum(0), 1.0, atol=0.10)
+    assert abs(lum(gained_dn).ravel()[top].mean() / lum(expected).ravel()[top].mean() - 1) < 0.25
 
 
 def test_plate_reproduced_where_objects_have_no_effect(runs):

@@ -24,6 +24,11 @@ The environment and the lookups are separate integrands (the environment is the
 probe *without* the sun when an explicit sun is given), so each gets its own
 two-strategy MIS and nothing is counted twice.
 
+For the denoiser (render.denoise) the loop can also accumulate two parts of its estimate (the
+``denoise_emission`` AOV): the light reached from the camera through delta lobes only, and the
+disk lights' light at the first non-delta vertex (their next-event estimation and MIS hits, and the
+caustic pass's light there); and ``delta_emission_only`` makes it return just the first of them.
+
 Depth follows Mitsuba: ``max_depth`` = number of path vertices after the
 camera, 2 = direct lighting only, −1 = unbounded; Cycles' ``max_bounces`` B
 equals ``max_depth`` B + 2.
