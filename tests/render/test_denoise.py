@@ -49,7 +49,9 @@ def test_split_parts_are_the_sun_and_what_the_mirror_shows():
     seen directly (L) and in the mirror (0.9 L) and 0 on the floor; the rest N = I − E − S is
     the sky's light on the floor, ρ L (1 − occlusion) ≤ ρ L."""
     from iblkit.render.denoise import GUIDE_AOVS
-    res = render(_scene("mirror", sky=(SKY,) * 3), spp=16, seed=3, aovs=GUIDE_AOVS + ("mask",))
+    # plain path tracing: with the caustic pass S would also hold the sun the mirror throws on the floor
+    sc = {**_scene("mirror", sky=(SKY,) * 3), "render": {"caustics": "path"}}
+    res = render(sc, spp=16, seed=3, aovs=GUIDE_AOVS + ("mask",))
     a = res.aovs
     ball, floor = a["mask.ball"] >= 1.0, a["mask.floor"] >= 1.0
     sky = (a["mask.ball"] + a["mask.floor"]) <= 0.0
@@ -80,6 +82,15 @@ def test_split_parts_are_the_sun_and_what_the_mirror_shows():
     shadow = floor & (S[..., 0] == 0.0)
     assert shadow.sum() > 50
     assert np.all(N[shadow][:, 0] > 0.2 * FLOOR * SKY) and np.all(N[floor] <= FLOOR * SKY * 1.2)
+    # with the caustic pass S adds the mirror's reflected sun (the photon map's light) to the same direct
+    # light, and the image's total stays the same in expectation
+    ph = render(_scene("mirror", sky=(SKY,) * 3), spp=16, seed=3, aovs=GUIDE_AOVS + ("mask",))
+    S_ph = ph.aovs["denoise_sun"]
+    sunlit = floor & (np.abs(S[..., 0] / s_floor - 1) < 1e-3)
+    assert sunlit.sum() > 1500
+    assert np.all(S_ph[sunlit][:, 0] >= S[sunlit][:, 0] * (1 - 1e-5))
+    assert (S_ph[sunlit][:, 0] - S[sunlit][:, 0]).max() > 1e-3 * s_floor
+    assert abs(ph.image[floor].mean() / res.image[floor].mean() - 1) < 0.02
 
 
 def test_delta_emission_component_is_the_split_emission():
@@ -90,6 +101,21 @@ def test_delta_emission_component_is_the_split_emission():
     np.testing.assert_allclose(em.image, full.aovs["denoise_emission"], rtol=1e-5, atol=1e-7)
     with pytest.raises(IblkitError, match="component"):
         render(_scene(), spp=1, component="caustics")
+
+
+def test_delta_emission_component_stops_at_a_plastic_coat():
+    """A smooth plastic has a delta coat over a diffuse base: E stops there in the render's split as
+    in the delta-emission pass (else the coat's reflection seen in a mirror would be in one, not the
+    other), so E and the pass agree on a mirror that reflects a plastic floor."""
+    from iblkit.render.denoise import GUIDE_AOVS
+    sc = _scene("mirror", sky=(0.3, 0.5, 0.9))
+    sc["objects"][1]["material"] = {"type": "plastic", "reflectance": 0.4}
+    full = render(sc, spp=8, seed=5, aovs=GUIDE_AOVS)
+    em = render(sc, spp=8, seed=5, aovs=(), component="delta_emission")
+    np.testing.assert_allclose(em.image, full.aovs["denoise_emission"], rtol=1e-5, atol=1e-7)
+    # the coat's reflection of the sky on the floor is in N, not in E
+    floor = full.aovs["denoise_specular"] <= 0
+    assert np.all(full.aovs["denoise_emission"][floor & (full.aovs["denoise_weight"] >= 1)] == 0.0)
 
 
 def test_delta_emission_pass_converges_on_the_mirror():

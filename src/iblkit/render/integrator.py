@@ -312,7 +312,10 @@ def _make_class(mi_module):
                 prev_delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
                 if dr.hint(split, mode="scalar"):
                     first_rough = spec_chain      # true while the vertex just left is the first non-delta one
-                    spec_chain &= prev_delta
+                    # a chain goes on through purely delta surfaces only (mirror, glass): a plastic's
+                    # coat ends it, as it ends the delta-emission pass's paths
+                    spec_chain &= prev_delta & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Delta) & \
+                        ~mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
                 after_diffuse |= active_next & ~prev_delta
 
                 beta_max = dr.max(beta)
