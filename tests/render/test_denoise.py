@@ -136,6 +136,17 @@ def test_delta_emission_pass_converges_on_the_mirror():
     assert err_pass < err_own / 4, (err_pass, err_own)
 
 
+def test_delta_emission_pass_ignores_the_scenes_time_budget():
+    """A scene's render.time_budget is for the render: the pass still takes its samples."""
+    from iblkit.render.denoise import GUIDE_AOVS, delta_emission_pass
+    sc = _scene("mirror", width=64, height=48)
+    res = render(sc, spp=4, seed=2, aovs=GUIDE_AOVS)
+    # enough samples for the render to take them in more than one pass (a budget stops after the first)
+    E, where = delta_emission_pass(sc, res.aovs, 8192, seed=1)
+    Eb, wb = delta_emission_pass({**sc, "render": {"time_budget": 0.001}}, res.aovs, 8192, seed=1)
+    assert where.sum() > 100 and np.array_equal(where, wb) and np.array_equal(E, Eb)
+
+
 def test_delta_emission_pass_in_a_cropped_render():
     """A render of a crop window has its AOVs in the window: the pass finds the same pixels."""
     from iblkit.render.denoise import GUIDE_AOVS, delta_emission_pass

@@ -32,6 +32,8 @@ albedo recovery, the checks against references — may see a denoised image. It 
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from iblkit.errors import IblkitError
@@ -147,6 +149,9 @@ def delta_emission_pass(scene, aovs: dict, spp: int, seed: int = 0,
     from iblkit.render.api import load_scene, render
     _check_guides(aovs)
     scene = load_scene(scene)
+    if scene.spec["render"].get("time_budget") is not None:
+        # the pass takes its samples, whatever budget the scene gives the render itself
+        scene = dataclasses.replace(scene, spec={**scene.spec, "render": {**scene.spec["render"], "time_budget": None}})
     cam = scene.spec["camera"]
     spec = np.asarray(aovs["denoise_specular"]) > 0
     E = np.array(aovs["denoise_emission"], np.float32)
