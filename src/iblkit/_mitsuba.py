@@ -130,3 +130,13 @@ def mitsuba(prefer: str | None = None):
 def variant() -> str:
     """The Mitsuba variant :func:`mitsuba` chose (imports Mitsuba on first call)."""
     return mitsuba().variant()
+
+
+def bind_modules(namespace: dict):
+    """Put the Mitsuba module (:func:`mitsuba`) and Dr.Jit into *namespace* as ``mi`` and ``dr``,
+    once, and return them. For modules whose ``@dr.syntax`` functions use them: those functions
+    see module globals, not closures, and the variant is chosen at run time, not at import."""
+    if namespace.get("mi") is None:
+        import drjit
+        namespace["mi"], namespace["dr"] = mitsuba(), drjit
+    return namespace["mi"], namespace["dr"]

@@ -12,6 +12,7 @@ import os
 
 import numpy as np
 
+from iblkit._mitsuba import bind_modules
 from iblkit.errors import IblkitError
 from iblkit.ilf.field import IncidentLightField
 
@@ -20,12 +21,7 @@ dr = None
 
 
 def _modules():
-    global mi, dr
-    if mi is None:
-        from iblkit._mitsuba import mitsuba
-        import drjit
-        mi, dr = mitsuba(), drjit
-    return mi, dr
+    return bind_modules(globals())
 
 
 def segment_hits(planes, o, X, active):

@@ -58,6 +58,7 @@ import math
 
 import numpy as np
 
+from iblkit._mitsuba import bind_modules
 from iblkit.ilf.field import IncidentLightField
 from iblkit.ilf.geometry import segment_hits
 from iblkit.ilf.tables import device_tables, distant_map_emitter
@@ -68,12 +69,7 @@ dr = None
 
 
 def _modules():
-    global mi, dr
-    if mi is None:
-        from iblkit._mitsuba import mitsuba
-        import drjit
-        mi, dr = mitsuba(), drjit
-    return mi, dr
+    return bind_modules(globals())
 
 
 class IlfLookup(LightLookup):
