@@ -176,19 +176,15 @@ def _xcheck_caustic_radiance(sc, alb, H=270, W=480, S=4):
         e = np.where(ok, emap[np.clip(iz, 0, bins - 1), np.clip(ix, 0, bins - 1)], 0.0)
         return alb[tr, tc] * e[..., None] * E / math.pi
 
-    pos = np.array([0.0, 1.3, 4.2])
-    f = np.array([0.0, 0.35, 0.0]) - pos
-    f /= np.linalg.norm(f)
-    r = np.cross(f, [0.0, 1.0, 0.0])
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    t = math.tan(math.radians(20.0))
+    from iblkit.render.xcheck import pinhole_directions
+    cam = {"position": (0.0, 1.3, 4.2), "look_at": (0.0, 0.35, 0.0), "up": (0.0, 1.0, 0.0), "vfov_deg": 40.0,
+           "width": W, "height": H}         # render-xcheck's camera (its README)
+    pos = np.array(cam["position"])
     direct, mirrored = np.zeros((H, W, 3)), np.zeros((H, W, 3))
     cm = np.array([-0.15, 0.3, -0.6])
     for k in range(S * S):
         cols, rows = np.meshgrid(np.arange(W) + (k % S + 0.5) / S, np.arange(H) + (k // S + 0.5) / S)
-        d = f + ((2 * cols / W - 1) * t * W / H)[..., None] * r + ((1 - 2 * rows / H) * t)[..., None] * u
-        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        d = pinhole_directions(cam, cols, rows)
         down = d[..., 1] < 0
         direct += on_ground(pos + d * (-pos[1] / np.where(down, d[..., 1], -1.0))[..., None], down) / (S * S)
         # seen in the mirror sphere (0.9): reflect at the sphere, then to the ground

@@ -47,20 +47,14 @@ def ground_points(shoot: Path, factor: int, S: int = 1):
     """Per plate pixel (1/*factor* size) and each of its S × S sub-samples: the camera ray's point on
     the ground y = 0 and whether the ray goes down (a pinhole of the shoot's scene.json camera, in
     numpy: the independent references' own camera). Yields (P (H, W, 3), down (H, W)) S² times."""
-    import math
+    from iblkit.render.xcheck import pinhole_directions
     cam = json.loads((shoot / "scene.json").read_text())["camera"]
     W, H = cam["width"] // factor, cam["height"] // factor
+    cam = {**cam, "width": W, "height": H}
     pos = np.asarray(cam["position"], float)
-    f = np.asarray(cam["look_at"], float) - pos
-    f /= np.linalg.norm(f)
-    r = np.cross(f, cam["up"])
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    t = math.tan(math.radians(cam["vfov_deg"] / 2))
     for k in range(S * S):
         cols, rows = np.meshgrid(np.arange(W) + (k % S + 0.5) / S, np.arange(H) + (k // S + 0.5) / S)
-        d = f + ((2 * cols / W - 1) * t * W / H)[..., None] * r + ((1 - 2 * rows / H) * t)[..., None] * u
-        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        d = pinhole_directions(cam, cols, rows)
         down = d[..., 1] < 0
         yield pos + d * (-pos[1] / np.where(down, d[..., 1], -1.0))[..., None], down
 

@@ -12,7 +12,6 @@ local-scene renders, the differential):
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
@@ -36,17 +35,12 @@ def _scene(objects):
 
 
 def _ground_points():
-    """Where each pixel centre's ray meets the ground (pinhole written out here), (H, W, 3), and a mask."""
-    p, f = np.asarray(POS), np.asarray(LOOK) - np.asarray(POS)
-    f /= np.linalg.norm(f)
-    r = np.cross(f, [0.0, 1.0, 0.0])
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    t = math.tan(math.radians(VFOV) / 2)
-    x = (2 * (np.arange(W) + 0.5) / W - 1) * t * W / H
-    y = (1 - 2 * (np.arange(H) + 0.5) / H) * t
-    X, Y = np.meshgrid(x, y)
-    d = f + X[..., None] * r + Y[..., None] * u
+    """Where each pixel centre's ray meets the ground (the numpy pinhole of the independent references,
+    not the composite's camera), (H, W, 3), and a mask."""
+    from iblkit.render.xcheck import pinhole_directions
+    p = np.asarray(POS, float)
+    cam = {"position": POS, "look_at": LOOK, "up": (0.0, 1.0, 0.0), "vfov_deg": VFOV, "width": W, "height": H}
+    d = pinhole_directions(cam, *np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5))
     down = d[..., 1] < 0
     s = np.where(down, -p[1] / np.where(down, d[..., 1], -1), 0)
     return p + s[..., None] * d, down

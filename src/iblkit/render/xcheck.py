@@ -105,6 +105,23 @@ def _fresnel_dielectric(cos_i, eta):
     return np.where(tir, 1.0, 0.5 * (rs ** 2 + rp ** 2)), cos_t, tir
 
 
+def pinhole_directions(cam: dict, xs, ys) -> np.ndarray:
+    """Unit directions (..., 3) of a pinhole camera's rays through film points (xs, ys) in pixels
+    (x right, y down, pixel centres at +0.5), in numpy, no Mitsuba: the camera of the independent
+    references. cam: position, look_at, up, vfov_deg, width, height (a scene file's camera)."""
+    pos = np.asarray(cam["position"], float)
+    f = np.asarray(cam["look_at"], float) - pos
+    f /= np.linalg.norm(f)
+    r = np.cross(f, cam["up"])
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    t = np.tan(np.radians(cam["vfov_deg"] / 2))
+    W, H = cam["width"], cam["height"]
+    xs, ys = np.asarray(xs, float), np.asarray(ys, float)
+    d = f + ((2 * xs / W - 1) * t * W / H)[..., None] * r + ((1 - 2 * ys / H) * t)[..., None] * u
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
 def sphere_sun_pixel(pixel, center, radius, sun_dir, diameter_deg, radiance, kind="mirror",
                      reflectivity=0.9, ior=1.5, n=1 << 22, max_events=8, camera=None, seed=0):
     """Independent estimate of the sun disk's radiance in one pixel, seen in an *analytic* sphere.
@@ -119,19 +136,9 @@ def sphere_sun_pixel(pixel, center, radius, sun_dir, diameter_deg, radiance, kin
     cam = camera or {"position": (0, 1.3, 4.2), "look_at": (0, 0.35, 0), "up": (0, 1, 0), "vfov_deg": 40.0,
                      "width": 480, "height": 270}
     pos = np.asarray(cam["position"], float)
-    f = np.asarray(cam["look_at"], float) - pos
-    f /= np.linalg.norm(f)
-    r = np.cross(f, cam["up"])
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    t = np.tan(np.radians(cam["vfov_deg"] / 2))
-    W, H = cam["width"], cam["height"]
     rng = np.random.default_rng(seed)
     row, col = pixel
-    xs = col + rng.random(n)
-    ys = row + rng.random(n)
-    d = f + ((2 * xs / W - 1) * t * W / H)[:, None] * r + ((1 - 2 * ys / H) * t)[:, None] * u
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d = pinhole_directions(cam, col + rng.random(n), row + rng.random(n))
     s = np.asarray(sun_dir, float) / np.linalg.norm(sun_dir)
     two_omc = 2 * 2 * np.sin(np.radians(diameter_deg / 4)) ** 2
     c = np.asarray(center, float)
