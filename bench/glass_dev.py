@@ -36,6 +36,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+from render_cycles import node_material  # noqa: E402  (standard library only at import)
 
 # ------------------------------------------------------------------------------------------
 # The shoot (toolkit world frame W: right-handed, +Y up, metres)
@@ -66,17 +67,6 @@ def sun_direction():
 # ------------------------------------------------------------------------------------------
 # Stage 1: Cycles (runs inside the bpy interpreter; standard library + bpy only)
 # ------------------------------------------------------------------------------------------
-
-def _node_material(bpy, name, build):
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
-    nt = mat.node_tree
-    for n in list(nt.nodes):
-        nt.nodes.remove(n)
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    nt.links.new(build(nt), out.inputs["Surface"])
-    return mat
-
 
 def _sphere(bpy, name, center, radius, mat):
     """An exact sphere: one point of a point cloud (Cycles' sphere primitive), via Mesh to Points."""
@@ -184,7 +174,7 @@ def build_world(bpy, texture_path, env_path):
         b.inputs["Roughness"].default_value = 0.0
         nt.links.new(tex.outputs["Color"], b.inputs["Color"])
         return b.outputs["BSDF"]
-    me.materials.append(_node_material(bpy, "ground", ground_bsdf))
+    me.materials.append(node_material(bpy, "ground", ground_bsdf))
     environment_world(bpy, sc, env_path, 1.0)
     lamp = bpy.data.lights.new("sun", "SUN")
     lamp.energy, lamp.color, lamp.angle = SUN_STRENGTH, SUN_COLOR, math.radians(SUN_ANGLE)
@@ -256,7 +246,7 @@ def _backdrop(bpy):
     me = bpy.data.meshes.new("backdrop")
     me.from_pydata([w_to_blender((cx + x, cy + y, cz - 2 * BALL)) for x, y in ((-h, -h), (h, -h), (h, h), (-h, h))],
                    [], [[0, 1, 2, 3]])
-    me.materials.append(_node_material(bpy, "black", _emission((0.0, 0.0, 0.0))))
+    me.materials.append(node_material(bpy, "black", _emission((0.0, 0.0, 0.0))))
     ob = bpy.data.objects.new("backdrop", me)
     bpy.context.scene.collection.objects.link(ob)
     for k in ("visible_diffuse", "visible_glossy", "visible_transmission", "visible_volume_scatter", "visible_shadow"):
@@ -274,7 +264,7 @@ def cycles_stage(work: Path, texture: Path, env: Path, spp: int):
 
     # probe: an ideal mirror ball (reflectivity 1; the brackets apply the calibration) at the capture point
     fresh()
-    mirror = _node_material(bpy, "mirror", lambda nt: _glossy(nt))
+    mirror = node_material(bpy, "mirror", lambda nt: _glossy(nt))
     _sphere(bpy, "ball", CAPTURE, BALL, mirror)
     _backdrop(bpy)
     cx, cy, cz = CAPTURE
@@ -283,7 +273,7 @@ def cycles_stage(work: Path, texture: Path, env: Path, spp: int):
     _render(bpy, spp * 2, 0, work / "probe.exr", log)
     # gray sphere (Lambertian, the calibration's reflectance)
     fresh()
-    _sphere(bpy, "gray", CAPTURE, BALL, _node_material(bpy, "gray", _diffuse(CALIBRATION["gray_reflectance"])))
+    _sphere(bpy, "gray", CAPTURE, BALL, node_material(bpy, "gray", _diffuse(CALIBRATION["gray_reflectance"])))
     _backdrop(bpy)
     _camera(bpy, (cx, cy, cz + 1.0), CAPTURE, (0, 1, 0), ortho_scale=2 * BALL)
     _settings(bpy, GRAY_RES, GRAY_RES)
@@ -295,14 +285,14 @@ def cycles_stage(work: Path, texture: Path, env: Path, spp: int):
     _settings(bpy, cam["width"], cam["height"])
     for s in (0, 1):
         _render(bpy, spp, s, work / f"plate_{s}.exr", log)
-    glass = _node_material(bpy, "glass", lambda nt: _glass(nt, GLASS["ior"]))
-    diff = _node_material(bpy, "diffuse", _diffuse(DIFFUSE["reflectance"]))
+    glass = node_material(bpy, "glass", lambda nt: _glass(nt, GLASS["ior"]))
+    diff = node_material(bpy, "diffuse", _diffuse(DIFFUSE["reflectance"]))
     objs = [_glass_sphere(bpy, GLASS["name"], GLASS["center"], GLASS["radius"], glass),
             _sphere(bpy, DIFFUSE["name"], DIFFUSE["center"], DIFFUSE["radius"], diff)]
     for s in (0, 1):
         _render(bpy, spp, s, work / f"composite_{s}.exr", log)
     # object coverage: the objects emit 1, nothing else is seen, no bounces
-    white = _node_material(bpy, "white", _emission((1.0, 1.0, 1.0)))
+    white = node_material(bpy, "white", _emission((1.0, 1.0, 1.0)))
     for o in objs:
         if "points" in o.modifiers:
             o.modifiers["points"].node_group.nodes["Set Material"].inputs["Material"].default_value = white
@@ -324,7 +314,7 @@ def cycles_stage(work: Path, texture: Path, env: Path, spp: int):
         e.inputs["Strength"].default_value = 1.0
         nt.links.new(tex.outputs["Color"], e.inputs["Color"])
         return e.outputs["Emission"]
-    ground.data.materials[0] = _node_material(bpy, "albedo", albedo_emission)
+    ground.data.materials[0] = node_material(bpy, "albedo", albedo_emission)
     _settings(bpy, cam["width"], cam["height"], bounces=0, transparent=True)
     _render(bpy, 128, 0, work / "ground_albedo.exr", log)
     (work / "cycles.json").write_text(json.dumps(log, indent=2))

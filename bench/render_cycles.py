@@ -160,44 +160,52 @@ def _mesh_object(bpy, name, obj_path):
     return ob, mode
 
 
-def _material(bpy, name, m, base):
+def node_material(bpy, name, build):
+    """A Cycles material *name* whose node tree is what *build*(node_tree) makes: it returns the
+    shader output socket that feeds the material output."""
     mat = bpy.data.materials.new(name)
     mat.use_nodes = True
     nt = mat.node_tree
     for n in list(nt.nodes):
         nt.nodes.remove(n)
     out = nt.nodes.new("ShaderNodeOutputMaterial")
-    kind = m["type"]
-    if kind == "diffuse":
-        b = nt.nodes.new("ShaderNodeBsdfDiffuse")
-        b.inputs["Roughness"].default_value = 0.0        # Lambert
-        if "texture" in m:
-            if m.get("texture_encoding", "linear") != "linear":
-                raise ValueError(f"{name}: only linear textures are rebuilt")
-            tex = nt.nodes.new("ShaderNodeTexImage")
-            img = bpy.data.images.load(str(base / m["texture"]), check_existing=True)
-            img.colorspace_settings.name = "Non-Color"
-            tex.image = img
-            tex.interpolation = "Closest" if m.get("texture_filter", "bilinear") == "nearest" else "Linear"
-            tex.extension = "EXTEND"
-            nt.links.new(tex.outputs["Color"], b.inputs["Color"])
-        else:
-            b.inputs["Color"].default_value = (*m["reflectance"], 1.0)
-    elif kind == "mirror":
-        b = nt.nodes.new("ShaderNodeBsdfGlossy")     # no Fresnel: constant reflectivity
-        b.distribution = "GGX"
-        b.inputs["Roughness"].default_value = 0.0
-        b.inputs["Color"].default_value = (*m["reflectivity"], 1.0)
-    elif kind == "glass":
-        b = nt.nodes.new("ShaderNodeBsdfGlass")      # smooth dielectric with Fresnel, white
-        b.distribution = "GGX"
-        b.inputs["Roughness"].default_value = 0.0
-        b.inputs["IOR"].default_value = float(m["ior"])
-        b.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-    else:
-        raise ValueError(f"{name}: material {kind!r} is not rebuilt in Cycles by this bench")
-    nt.links.new(b.outputs["BSDF"], out.inputs["Surface"])
+    nt.links.new(build(nt), out.inputs["Surface"])
     return mat
+
+
+def _material(bpy, name, m, base):
+    def build(nt):
+        kind = m["type"]
+        if kind == "diffuse":
+            b = nt.nodes.new("ShaderNodeBsdfDiffuse")
+            b.inputs["Roughness"].default_value = 0.0        # Lambert
+            if "texture" in m:
+                if m.get("texture_encoding", "linear") != "linear":
+                    raise ValueError(f"{name}: only linear textures are rebuilt")
+                tex = nt.nodes.new("ShaderNodeTexImage")
+                img = bpy.data.images.load(str(base / m["texture"]), check_existing=True)
+                img.colorspace_settings.name = "Non-Color"
+                tex.image = img
+                tex.interpolation = "Closest" if m.get("texture_filter", "bilinear") == "nearest" else "Linear"
+                tex.extension = "EXTEND"
+                nt.links.new(tex.outputs["Color"], b.inputs["Color"])
+            else:
+                b.inputs["Color"].default_value = (*m["reflectance"], 1.0)
+        elif kind == "mirror":
+            b = nt.nodes.new("ShaderNodeBsdfGlossy")     # no Fresnel: constant reflectivity
+            b.distribution = "GGX"
+            b.inputs["Roughness"].default_value = 0.0
+            b.inputs["Color"].default_value = (*m["reflectivity"], 1.0)
+        elif kind == "glass":
+            b = nt.nodes.new("ShaderNodeBsdfGlass")      # smooth dielectric with Fresnel, white
+            b.distribution = "GGX"
+            b.inputs["Roughness"].default_value = 0.0
+            b.inputs["IOR"].default_value = float(m["ior"])
+            b.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+        else:
+            raise ValueError(f"{name}: material {kind!r} is not rebuilt in Cycles by this bench")
+        return b.outputs["BSDF"]
+    return node_material(bpy, name, build)
 
 
 def environment_world(bpy, sc, path, strength: float = 1.0):
