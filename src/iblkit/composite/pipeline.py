@@ -258,12 +258,11 @@ def _denoised(mode, plate, with_, without, R1, R0, object_mask, local_cov, comp,
     from scipy import ndimage
 
     from iblkit.composite.differential import render_difference
-    from iblkit.render.denoise import denoise_oidn, denoise_split
+    from iblkit.render.denoise import denoise_oidn, denoise_split, noisy_part
     affected = (render_difference(R1, R0) != 0).any(-1) | (object_mask > 0)
     a1, a0 = with_.aovs, without.aovs
-    S1, S0 = a1["denoise_sun"].astype(np.float64), a0["denoise_sun"].astype(np.float64)
-    N1 = np.maximum(R1 - a1["denoise_emission"] - S1, 0.0)
-    N0 = np.maximum(R0 - a0["denoise_emission"] - S0, 0.0)
+    S1 = a1["denoise_sun"].astype(np.float64)
+    N1, N0 = noisy_part(R1, a1), noisy_part(R0, a0)
     lit = (N0 > 0).all(-1)
     ratio = np.where(lit[..., None], N1 / np.where(lit[..., None], N0, 1.0), 1.0)
     # under the objects the ratio means nothing: it takes the nearest ground pixel's, so that the

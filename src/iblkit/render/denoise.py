@@ -101,21 +101,25 @@ def _check_guides(aovs: dict) -> None:
                           hint="render with aovs including iblkit.render.denoise.GUIDE_AOVS")
 
 
+def noisy_part(image: np.ndarray, aovs: dict) -> np.ndarray:
+    """N = I − E − S of a render (see the module docstring) → float64 (H, W, 3): what the denoiser
+    is given. aovs : the render's, with :data:`GUIDE_OUTPUTS`. Where float rounding makes it
+    negative it is 0."""
+    _check_guides(aovs)
+    return np.maximum(np.asarray(image, np.float64) - np.asarray(aovs["denoise_emission"], np.float64)
+                      - np.asarray(aovs["denoise_sun"], np.float64), 0.0)
+
+
 def denoise_split(image: np.ndarray, aovs: dict, emission: np.ndarray | None = None) -> np.ndarray:
     """OIDN(I − E − S) + S + E of a render (see the module docstring) → float32 (H, W, 3).
 
     image : the render (H, W, 3); aovs : its AOVs, with :data:`GUIDE_OUTPUTS`;
     emission : a better estimate of E to put back (:func:`delta_emission_pass`), default the
-    render's own ``denoise_emission``. Where I − E − S is below 0 by float rounding it is 0.
+    render's own ``denoise_emission``.
     """
-    _check_guides(aovs)
-    img = np.asarray(image, np.float64)
-    E = np.asarray(aovs["denoise_emission"], np.float64)
-    S = np.asarray(aovs["denoise_sun"], np.float64)
-    noisy = np.maximum(img - E - S, 0.0).astype(np.float32)
-    D = denoise_oidn(noisy, aovs["denoise_albedo"], aovs["denoise_normal"])
-    E_out = E if emission is None else np.asarray(emission, np.float64)
-    return (D + S + E_out).astype(np.float32)
+    D = denoise_oidn(noisy_part(image, aovs).astype(np.float32), aovs["denoise_albedo"], aovs["denoise_normal"])
+    E = aovs["denoise_emission"] if emission is None else emission
+    return (D + np.asarray(aovs["denoise_sun"], np.float64) + np.asarray(E, np.float64)).astype(np.float32)
 
 
 def specular_windows(specular: np.ndarray, merge: int = 3) -> list[tuple[int, int, int, int]]:
