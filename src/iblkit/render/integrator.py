@@ -179,13 +179,13 @@ def _make_class(mi_module):
             # the previous vertex is specular (the map holds the disk light found from there)
             from_receiver = mi.Bool(False)
             prev_spec = mi.Bool(False)
-            n_aov = len(self._aov_names)
-            aov = [mi.Float(0.0) for _ in range(n_aov - 6 * int("denoise_emission" in cfg.aovs))]
             # the split render.denoise takes apart (accumulated along the path): the light reached from
             # the camera through delta lobes only (emitters seen directly, in mirrors, through glass),
             # and the distant disk lights' light at the first non-delta vertex, direct (next-event
             # estimation, MIS hits) and through mirrors and glass (the caustic pass)
             split = "denoise_emission" in cfg.aovs
+            n_first_hit = len(self._aov_names) - 6 * int(split)     # the split's 6 channels come last
+            aov = []
             em_only = cfg.delta_emission_only
             spec_chain = mi.Bool(True)           # every vertex so far was a delta lobe
             first_rough = mi.Bool(True)          # no non-delta vertex lies behind this one
@@ -203,7 +203,7 @@ def _make_class(mi_module):
                     skips += 1
 
             seg_o = mi.Point3f(ray.o)     # where the current segment starts (lookups see light from there)
-            if dr.hint(n_aov > 0, mode="scalar"):
+            if dr.hint(n_first_hit > 0, mode="scalar"):
                 si0 = pi.compute_surface_interaction(ray, ray_flags=mi.RayFlags.All, active=active)
                 aov = self._first_hit_aovs(scene, si0, ray, active)
 
