@@ -139,11 +139,13 @@ def composite_scene(cs: CompositeScene, out_dir: str | os.PathLike | None = None
     local_objs = local_scene_objects(meshes, rho_tex, plate)
     t = time.perf_counter()
     from iblkit.render.denoise import GUIDE_AOVS
-    aovs = ("mask",) + (GUIDE_AOVS if denoise else ())    # the denoiser's guides and split (render.denoise)
-    without = render_local_scene(cs.camera, cs.lighting, local_objs, [], settings, aovs=aovs)
+    # the denoiser's split of both renders, its guides of the with-objects one (render.denoise)
+    aovs_without = ("mask",) + (("denoise_emission",) if denoise else ())
+    without = render_local_scene(cs.camera, cs.lighting, local_objs, [], settings, aovs=aovs_without)
     timings["render_without_s"] = time.perf_counter() - t
     t = time.perf_counter()
-    with_ = render_local_scene(cs.camera, cs.lighting, local_objs, cs.objects, settings, aovs=aovs)
+    with_ = render_local_scene(cs.camera, cs.lighting, local_objs, cs.objects, settings,
+                               aovs=("mask",) + (GUIDE_AOVS if denoise else ()))
     timings["render_with_s"] = time.perf_counter() - t
     object_mask, local_cov = _coverages(with_, without, len(local_objs), plate.shape[:2])
 

@@ -94,8 +94,8 @@ def denoise_oidn(image: np.ndarray, albedo: np.ndarray | None = None,
     return out
 
 
-def _check_guides(aovs: dict) -> None:
-    missing = [k for k in GUIDE_OUTPUTS if k not in aovs]
+def _check_guides(aovs: dict, needed=GUIDE_OUTPUTS) -> None:
+    missing = [k for k in needed if k not in aovs]
     if missing:
         raise IblkitError(f"denoise: the render lacks the guide AOVs {missing}",
                           hint="render with aovs including iblkit.render.denoise.GUIDE_AOVS")
@@ -103,9 +103,9 @@ def _check_guides(aovs: dict) -> None:
 
 def noisy_part(image: np.ndarray, aovs: dict) -> np.ndarray:
     """N = I − E − S of a render (see the module docstring) → float64 (H, W, 3): what the denoiser
-    is given. aovs : the render's, with :data:`GUIDE_OUTPUTS`. Where float rounding makes it
-    negative it is 0."""
-    _check_guides(aovs)
+    is given. aovs : the render's, with the split (``denoise_emission``, ``denoise_sun``). Where
+    float rounding makes it negative it is 0."""
+    _check_guides(aovs, ("denoise_emission", "denoise_sun"))
     return np.maximum(np.asarray(image, np.float64) - np.asarray(aovs["denoise_emission"], np.float64)
                       - np.asarray(aovs["denoise_sun"], np.float64), 0.0)
 
@@ -117,6 +117,7 @@ def denoise_split(image: np.ndarray, aovs: dict, emission: np.ndarray | None = N
     emission : a better estimate of E to put back (:func:`delta_emission_pass`), default the
     render's own ``denoise_emission``.
     """
+    _check_guides(aovs)
     D = denoise_oidn(noisy_part(image, aovs).astype(np.float32), aovs["denoise_albedo"], aovs["denoise_normal"])
     E = aovs["denoise_emission"] if emission is None else emission
     return (D + np.asarray(aovs["denoise_sun"], np.float64) + np.asarray(E, np.float64)).astype(np.float32)
